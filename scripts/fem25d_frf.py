@@ -13,7 +13,10 @@ comparison with the footprint-averaged Stokes solution (``coupling.greens``) is 
 ``OUT/stokes25d.csv`` (``frequency_hz,x_m,y_m,z_m,fem_re,fem_im,exact_re,exact_im``, m/N) and
 its error summary printed, for distances 1 m to 5 m and 5 m to 40 m.
 
-Both print the wall time and the peak memory (resident set) of the run.
+The frequency bands run on Dask (docs/distributed.md): a local cluster of one single-threaded
+worker per core by default, ``--scheduler ADDRESS|FILE`` for an existing one, ``--workers 0`` in
+this process; the numbers are the same either way. Both modes print the wall time and the peak
+memory (resident set) of this process and of the largest worker.
 
 Examples::
 
@@ -21,6 +24,8 @@ Examples::
     python scripts/fem25d_frf.py --f-max-hz 60 --out /tmp/frf25d
     python scripts/fem25d_frf.py --frequencies 10,50,100 --out /tmp/frf25d
     python scripts/fem25d_frf.py --stokes --out /tmp/stokes25d
+    python scripts/fem25d_frf.py --workers 0 --f-max-hz 30     # serial, in this process
+    python scripts/fem25d_frf.py --scheduler tcp://host:8786   # on an existing Dask cluster
 """
 
 from __future__ import annotations
@@ -54,8 +59,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--solver", choices=("auto", "pardiso", "superlu"), default="auto", help="sparse solver; default: %(default)s")
     parser.add_argument("--wavenumber-solver", choices=("reduced", "direct"), default="reduced",
                         help="reduced basis over wavenumber and frequency, or one factorisation per wavenumber; default: %(default)s")
-    parser.add_argument("--workers", type=int, default=1,
-                        help="processes solving frequency bands side by side; default: %(default)s")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS|FILE",
+                        help="solve the bands on this Dask cluster: scheduler address (tcp://host:8786) or "
+                             "scheduler file; default: a local cluster")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes of the local cluster (default: one per core); 0: no Dask, "
+                             "the bands one after another in this process")
     parser.add_argument("--threads", type=int, default=1,
                         help="BLAS/MKL threads (set before NumPy loads); 1 is fastest for these small systems; default: %(default)s")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -82,7 +91,7 @@ def _frequencies(args, site: dict):
     return low + step * np.arange(int(np.floor((high - low) / step + 1e-9)) + 1)
 
 
-def _stokes(args, site: dict, frequency, settings_kw: dict) -> None:
+def _stokes(args, site: dict, frequency, settings_kw: dict, client) -> None:
     import numpy as np
 
     from coupling.greens import stokes_soil_frf
@@ -97,7 +106,7 @@ def _stokes(args, site: dict, frequency, settings_kw: dict) -> None:
     model = SectionModel.full_space(soil, footprint_length_m=length, footprint_width_m=width, receivers=receivers)
     settings_kw.setdefault("study_margin_m", 6.5)
     settings = Fem25dSettings(**settings_kw)
-    result = compute_section_frf(model, frequency, settings=settings, progress=not args.no_progress)
+    result = compute_section_frf(model, frequency, settings=settings, client=client, progress=not args.no_progress)
     exact = stokes_soil_frf(frequency, result.distance_m, shear_wave_speed_m_s=400.0, poisson_ratio=0.3,
                             density_kg_m3=2000.0, loss_factor=0.04, footprint_length_m=length,
                             footprint_width_m=width, receivers={r.name: (r.x_m, r.y_m) for r in receivers},
@@ -140,14 +149,42 @@ def _stokes(args, site: dict, frequency, settings_kw: dict) -> None:
     print(f"wrote {args.out / 'stokes25d.csv'}")
 
 
+def _peak_rss_mib() -> float:
+    """Peak resident memory of the calling process, MiB (run on each Dask worker too)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _run(args, site: dict, frequency, settings_kw: dict, client) -> None:
+    from fem.fem25d import Fem25dSettings, compute_soil_frf
+
+    if args.stokes:
+        settings_kw["band_upper_edges_hz"] = tuple(float(f) * (1 + 1e-9) for f in frequency)
+        _stokes(args, site, frequency, settings_kw, client)
+        return
+    frf = compute_soil_frf(site, frequency, settings=Fem25dSettings(**settings_kw), client=client,
+                           progress=not args.no_progress)
+    args.out.mkdir(parents=True, exist_ok=True)
+    frf.to_netcdf(args.out / "fem25d_frf.nc")
+    frf.to_csv(args.out / "fem25d_invert.csv")
+    print(f"{frequency.size} frequencies {frequency[0]:g}-{frequency[-1]:g} Hz, distances 0-{frf.max_distance_m:g} m")
+    print(f"mesh: {frf.attrs['mesh']}")
+    print(f"wavenumbers per frequency: {frf.attrs['wavenumbers_per_frequency']}; sparse factorisations: "
+          f"{frf.attrs['factorisations']} ({frf.attrs['wavenumber_solver']})")
+    print(f"wrote {args.out / 'fem25d_frf.nc'} and {args.out / 'fem25d_invert.csv'}")
+
+
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
     if args.threads < 1:
-        raise SystemExit(f"--threads must be >= 1, got {args.threads}")
+        parser.error(f"--threads must be >= 1, got {args.threads}")
+    if args.workers is not None and args.workers < 0:
+        parser.error(f"--workers must be >= 0 (0: no Dask), got {args.workers}")
     for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
         os.environ[variable] = str(args.threads)
 
-    import resource
     import time
     import tomllib
 
@@ -158,36 +195,30 @@ def main(argv=None) -> int:
     frequency = _frequencies(args, site)
     settings_kw = dict(max_distance_m=args.max_distance_m, distance_step_m=args.distance_step_m,
                        element_order=args.element_order, nodes_per_wavelength=args.nodes_per_wavelength,
-                       solver=args.solver, wavenumber_solver=args.wavenumber_solver, workers=args.workers)
+                       solver=args.solver, wavenumber_solver=args.wavenumber_solver, threads=args.threads)
     if args.study_margin_m is not None:
         settings_kw["study_margin_m"] = args.study_margin_m
-    last = float(frequency.max())
-    from fem.fem25d import Fem25dSettings, compute_soil_frf
+    from fem.fem25d import Fem25dSettings
 
     edges = Fem25dSettings().band_upper_edges_hz
-    if last > edges[-1]:
-        settings_kw["band_upper_edges_hz"] = edges + (last,)
+    if float(frequency.max()) > edges[-1]:
+        settings_kw["band_upper_edges_hz"] = edges + (float(frequency.max()),)
 
     start = time.perf_counter()
-    if args.stokes:
-        settings_kw["band_upper_edges_hz"] = tuple(float(f) * (1 + 1e-9) for f in frequency)
-        _stokes(args, site, frequency, settings_kw)
+    if args.workers == 0 and args.scheduler is None:
+        _run(args, site, frequency, settings_kw, client=None)
+        workers = {}
     else:
-        frf = compute_soil_frf(site, frequency, settings=Fem25dSettings(**settings_kw), progress=not args.no_progress)
-        args.out.mkdir(parents=True, exist_ok=True)
-        frf.to_netcdf(args.out / "fem25d_frf.nc")
-        frf.to_csv(args.out / "fem25d_invert.csv")
-        print(f"{frequency.size} frequencies {frequency[0]:g}-{frequency[-1]:g} Hz, distances 0-{frf.max_distance_m:g} m")
-        print(f"mesh: {frf.attrs['mesh']}")
-        print(f"wavenumbers per frequency: {frf.attrs['wavenumbers_per_frequency']}; sparse factorisations: "
-              f"{frf.attrs['factorisations']} ({frf.attrs['wavenumber_solver']})")
-        print(f"wrote {args.out / 'fem25d_frf.nc'} and {args.out / 'fem25d_invert.csv'}")
+        from coupling.distributed import dask_client
+
+        with dask_client(args.scheduler, workers=args.workers) as client:
+            _run(args, site, frequency, settings_kw, client)
+            workers = client.run(_peak_rss_mib)
     wall = time.perf_counter() - start
-    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    workers_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    memory = f"peak memory {peak_mib:.0f} MiB"
-    if args.workers > 1:
-        memory += f" (this process) + up to {args.workers} x {workers_mib:.0f} MiB (largest worker)"
+    memory = f"peak memory {_peak_rss_mib():.0f} MiB"
+    if workers:
+        memory += (f" (this process) + {len(workers)} Dask workers of up to {max(workers.values()):.0f} MiB "
+                   f"(sum {sum(workers.values()):.0f} MiB)")
     print(f"wall time {wall:.1f} s, {memory}")
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 import tomllib
 from pathlib import Path
 
@@ -323,15 +324,34 @@ def test_reflection_free_far_field_decay(stokes_case):
     assert np.all(np.diff(magnitude, axis=1) < 0)
 
 
-def test_bands_in_parallel_processes_give_the_same_result():
+def test_bands_on_dask_give_the_serial_result():
+    """Three bands as Dask tasks on two workers equal the serial sweep, nothing is left on the
+    cluster afterwards, and ``settings.workers`` alone starts (and stops) a local cluster with the
+    same result."""
+    distributed = pytest.importorskip("distributed")
     model = SectionModel.full_space(SOIL, receivers=(Receiver("r", 1.0, 0.0),))
     common = dict(study_margin_m=2.0, pml_thickness_m=1.5, pml_elements=3, max_distance_m=5.0,
-                  distance_step_m=1.0, band_upper_edges_hz=(20.0, 40.0))
-    serial = compute_section_frf(model, [15.0, 35.0], settings=Fem25dSettings(**common), progress=False)
-    parallel = compute_section_frf(model, [15.0, 35.0], settings=Fem25dSettings(workers=2, **common), progress=False)
-    np.testing.assert_allclose(parallel.invert_m_per_n, serial.invert_m_per_n, rtol=1e-10)
-    np.testing.assert_allclose(parallel.receiver_m_per_n, serial.receiver_m_per_n, rtol=1e-10)
-    assert [b["lower_hz"] for b in parallel.stats["bands"]] == [15.0, 35.0]
+                  distance_step_m=1.0, band_upper_edges_hz=(10.0, 20.0, 40.0))
+    frequency = [8.0, 15.0, 35.0]
+    serial = compute_section_frf(model, frequency, settings=Fem25dSettings(**common), progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+        with distributed.get_task_stream(client) as stream:
+            on_dask = compute_section_frf(model, frequency, settings=Fem25dSettings(**common), client=client,
+                                          progress=False)
+        started = {task["key"].split("-")[2]: min(s["start"] for s in task["startstops"] if s["action"] == "compute")
+                   for task in stream.data}  # keys: fem25d-band-<lower>-<upper>Hz-<run>
+        assert sorted(started, key=started.get)[-1] == "8"  # costliest first: the lowest band starts last
+        deadline = time.monotonic() + 10.0  # releases reach the scheduler asynchronously
+        while client.who_has() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not client.who_has()  # the scattered model and the band results were released
+    local = compute_section_frf(model, frequency, settings=Fem25dSettings(workers=2, **common), progress=False)
+    for result in (on_dask, local):
+        np.testing.assert_allclose(result.invert_m_per_n, serial.invert_m_per_n, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(result.receiver_m_per_n, serial.receiver_m_per_n, rtol=1e-12, atol=0)
+        np.testing.assert_array_equal(result.stats["solves"], serial.stats["solves"])
+        assert [b["lower_hz"] for b in result.stats["bands"]] == [8.0, 15.0, 35.0]
 
 
 # ---------------------------------------------------------------- the site path

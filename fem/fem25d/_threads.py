@@ -3,8 +3,8 @@
 The section systems have 10-25k unknowns and the reduced-basis products are matrix-vector sized;
 threaded BLAS gains nothing there and, on a busy machine, loses a great deal (measured on the
 shared 2-core machine: a 40 x 8000 complex matrix-vector product took 35 ms with two OpenBLAS
-threads and 0.65 ms with one). Parallelism comes instead from solving bands in separate
-processes (``Fem25dSettings.workers``).
+threads and 0.65 ms with one). Parallelism comes instead from solving bands side by
+side in Dask worker processes (`fem.fem25d.frf.compute_section_frf`).
 
 ``threadpoolctl`` does this when it is installed; without it, the OpenBLAS libraries loaded in
 the process are found in ``/proc/self/maps`` and limited through their own

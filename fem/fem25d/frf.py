@@ -14,13 +14,20 @@ for the unit vertical load spread uniformly over the footprint (width ``W`` acro
 the section, length ``L`` along it: the transform of the axial spread is ``sinc(k L / 2)``). The
 invert receptance at distance ``d`` is the cosine transform of ``sinc(k L/2)**2 a(k)`` (load and
 average over the same footprint), the receiver receptance that of ``sinc(k L/2) r(k)``.
+
+Bands share nothing but the section model, so they are the unit of parallel work: in order in
+this process, or one Dask task each (the model scattered to every worker once, the costliest
+highest bands first), with the same numbers either way: each band's mesh, operators, reduced
+basis and solver live inside its task, and BLAS/MKL run single-threaded in both.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
+import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -145,6 +152,7 @@ def compute_section_frf(
     frequency_hz,
     *,
     settings: Fem25dSettings | None = None,
+    client=None,
     progress: bool = True,
 ) -> SectionFRF:
     """Vertical receptances of a cross-section model versus longitudinal distance.
@@ -157,8 +165,14 @@ def compute_section_frf(
         Frequencies (Hz), > 0, strictly increasing.
     settings : Fem25dSettings, optional
         Numerical settings (defaults if omitted).
+    client : distributed.Client, optional
+        Solve the bands as Dask tasks on this client's cluster
+        (`coupling.distributed.dask_client` in the scripts); ``settings.workers`` is then ignored.
+        Without one, ``settings.workers == 1`` solves the bands in order in this process and
+        ``settings.workers > 1`` on a local Dask cluster of that many single-threaded workers,
+        started for this call.
     progress : bool, default: True
-        A progress bar over frequencies.
+        A progress bar over frequencies (advanced per frequency in this process, per band on Dask).
 
     Returns
     -------
@@ -186,34 +200,58 @@ def compute_section_frf(
     stats = {"bands": [], "wavenumbers": np.zeros(frequency.size, dtype=int),
              "solves": np.zeros(frequency.size, dtype=int)}
     bands = settings.bands(frequency)
+    in_process = client is None and (settings.workers == 1 or len(bands) == 1)
     bar = tqdm(total=frequency.size, desc="2.5D FRF", unit="f", disable=not progress)
-
-    def collect(indices, result) -> None:
-        band_invert, band_receivers, wavenumbers, solves, band_stats = result
-        invert[indices], receivers[indices] = band_invert, band_receivers
-        stats["wavenumbers"][indices], stats["solves"][indices] = wavenumbers, solves
-        stats["bands"].append(band_stats)
-
-    try:
-        if settings.workers == 1:
-            for lower, upper, indices in bands:
-                collect(indices, _solve_band(model, settings, lower, upper, frequency[indices], bar.update))
-        else:
-            import concurrent.futures
-            import multiprocessing
-
-            # "spawn": MKL and Gmsh state must not be forked; the costliest (highest) bands first
-            context = multiprocessing.get_context("spawn")
-            with concurrent.futures.ProcessPoolExecutor(settings.workers, mp_context=context) as pool:
-                futures = {pool.submit(_solve_band, model, settings, lower, upper, frequency[indices]): indices
-                           for lower, upper, indices in reversed(bands)}
-                for future in concurrent.futures.as_completed(futures):
-                    collect(futures[future], future.result())
-                    bar.update(futures[future].size)
-            stats["bands"].sort(key=lambda b: b["lower_hz"])
-    finally:
-        bar.close()
+    if in_process:
+        results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices], bar.update))
+                   for lower, upper, indices in bands)
+    elif client is not None:
+        results = _dask_bands(client, model, settings, bands, frequency)
+    else:
+        results = _local_cluster_bands(min(settings.workers, len(bands)), model, settings, bands, frequency)
+    with bar, contextlib.closing(results):  # closing: a failed band cancels the others at once
+        for indices, (band_invert, band_receivers, wavenumbers, solves, band_stats) in results:
+            invert[indices], receivers[indices] = band_invert, band_receivers
+            stats["wavenumbers"][indices], stats["solves"][indices] = wavenumbers, solves
+            stats["bands"].append(band_stats)
+            if not in_process:  # a Dask task reports its band when it is done
+                bar.update(indices.size)
+    stats["bands"].sort(key=lambda b: b["lower_hz"])
     return SectionFRF(frequency, distance, invert, receivers, stats)
+
+
+def _dask_bands(client, model: SectionModel, settings: Fem25dSettings, bands, frequency: np.ndarray):
+    """Solve ``bands`` as Dask tasks; yield ``(indices, band result)`` as each finishes.
+
+    The section model is scattered to every worker once; each task meshes and assembles its own
+    band (nothing else is shared between bands). Higher bands have finer meshes and cost more, so
+    they are submitted first and with the higher priority: they start first, and the cheap low
+    bands fill in around them.
+    """
+    from distributed import as_completed
+
+    shared = client.scatter(model, broadcast=True, hash=False)
+    run = uuid.uuid4().hex[:8]
+    futures = {client.submit(_solve_band, shared, settings, lower, upper, frequency[indices],
+                             priority=rank, key=f"fem25d-band-{lower:g}-{upper:g}Hz-{run}"): indices
+               for rank, (lower, upper, indices) in reversed(list(enumerate(bands)))}
+    logger.info("2.5D sweep: %d bands as Dask tasks on %d workers", len(futures),
+                len(client.scheduler_info()["workers"]))
+    try:
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    finally:
+        client.cancel(list(futures))
+        client.cancel([shared])
+
+
+def _local_cluster_bands(workers: int, model: SectionModel, settings: Fem25dSettings, bands, frequency):
+    """`_dask_bands` on a local cluster of ``workers`` single-threaded processes, closed afterwards."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        yield from _dask_bands(client, model, settings, bands, frequency)
 
 
 def _direct_sweep(operators, solver, k: np.ndarray, omega: float):
@@ -233,7 +271,7 @@ def _solve_band(model: SectionModel, settings: Fem25dSettings, lower: float, upp
     """One band: mesh, PML, operators, analysis, then every frequency of the band.
 
     Returns ``(invert, receivers, wavenumbers, solves, stats)`` for the band's frequencies.
-    A module-level function so that a process pool can run bands side by side; BLAS and MKL
+    A module-level function so that Dask workers can run bands side by side; BLAS and MKL
     threads are limited to ``settings.threads`` meanwhile (:mod:`fem.fem25d._threads`).
     """
     with limited_threads(settings.threads):
@@ -292,7 +330,8 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     return invert, receivers, wavenumbers, solves, stats
 
 
-def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | None = None, progress: bool = True):
+def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | None = None, client=None,
+                     progress: bool = True):
     """The 2.5D soil FRF dataset of a site, as a :class:`coupling.soil_frf.SoilFRF`.
 
     Parameters
@@ -303,6 +342,8 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
         Frequencies (Hz), > 0, strictly increasing.
     settings : Fem25dSettings, optional
         Numerical settings.
+    client : distributed.Client, optional
+        Solve the bands on this Dask cluster (see `compute_section_frf`).
     progress : bool, default: True
         A progress bar over frequencies.
 
@@ -313,7 +354,7 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
     """
     settings = settings or Fem25dSettings()
     model = SectionModel.from_site(site)
-    result = compute_section_frf(model, frequency_hz, settings=settings, progress=progress)
+    result = compute_section_frf(model, frequency_hz, settings=settings, client=client, progress=progress)
     return to_soil_frf(result, model, settings, site_name=str(site.get("name", "")))
 
 

@@ -67,7 +67,10 @@ class Fem25dSettings:
     reduced_max_size : int, default: 160
         Largest reduced basis (it is shared by the frequencies of a band and restarts when full).
     workers : int, default: 1
-        Processes solving bands side by side (a ``concurrent.futures`` pool).
+        Without a Dask ``client``: 1 solves the bands in order in this process; more starts a
+        local Dask cluster of that many single-threaded worker processes for the call, which
+        solve bands side by side. Ignored when a ``client`` is given (its cluster decides);
+        results do not depend on it.
     threads : int or None, default: 1
         BLAS and MKL threads while a band is solved (``None``: leave them alone); one is
         fastest for these small systems (:mod:`fem.fem25d._threads`).
