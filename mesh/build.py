@@ -26,6 +26,7 @@ import numpy as np
 from . import _validate as v
 from . import cache as _cache
 from .geometry import Layout, build_geometry
+from .lining import bending_wavelength_m, constrain_lining, lining_grid
 from .params import ALGORITHMS_3D, FullSpaceDomain, MeshSettings, TunnelDomain
 from .report import (MeshReport, RegionEdges, edge_lengths, over_bound_note, radius_ratio,
                      tet_volumes)
@@ -71,7 +72,7 @@ def plan_tunnel(domain: TunnelDomain, f_max_hz: float, *, settings: MeshSettings
     tunnel, soil, extent = domain.tunnel, domain.soil, domain.extent
     thickness = absorbing_thickness(
         extent.absorbing_thickness_m, cap_m=extent.absorbing_thickness_cap_m,
-        fastest_shear_wave_speed_m_s=max(l.shear_wave_speed_m_s for l in soil.layers),
+        fastest_wave_speed_m_s=max(l.material.pressure_wave_speed_m_s for l in soil.layers),
         band_min_hz=band_min_hz)
     ri, ro = tunnel.inner_radius_m, tunnel.outer_radius_m
     rs = ro + extent.study_radial_m
@@ -93,6 +94,8 @@ def plan_tunnel(domain: TunnelDomain, f_max_hz: float, *, settings: MeshSettings
         f_max_hz, slowest_shear_wave_speed_m_s=min(soil.layers[i].shear_wave_speed_m_s
                                                    for i in present),
         settings=settings, lining_thickness_m=tunnel.lining_thickness_m,
+        lining_bending_wavelength_m=bending_wavelength_m(tunnel.lining_material,
+                                                         tunnel.lining_thickness_m, f_max_hz),
         footprint_half_sides_m=(layout.footprint_half_length_m, layout.footprint_half_width_m))
     _check_absorbing(thickness, rule)
     return layout, rule
@@ -109,7 +112,8 @@ def plan_full_space(domain: FullSpaceDomain, f_max_hz: float, *, settings: MeshS
     vs = domain.material.shear_wave_speed_m_s
     thickness = absorbing_thickness(domain.absorbing_thickness_m,
                                     cap_m=domain.absorbing_thickness_cap_m,
-                                    fastest_shear_wave_speed_m_s=vs, band_min_hz=band_min_hz)
+                                    fastest_wave_speed_m_s=domain.material.pressure_wave_speed_m_s,
+                                    band_min_hz=band_min_hz)
     rs, ls = domain.study_radius_m, domain.study_length_m
     layout = Layout("full_space", 0.0, 0.0, rs, rs + thickness, ls, ls + thickness,
                     ((-(rs + thickness), rs + thickness),), (0,))
@@ -231,7 +235,12 @@ def _build(layout: Layout, rule: SizeRule, settings: MeshSettings, materials, ca
     try:
         t0 = time.perf_counter()
         with _gmsh_model(f"metrovib-{layout.kind}", threads) as gmsh:
-            entities = build_geometry(gmsh, layout)
+            grid = lining_grid(layout, rule) if layout.has_tunnel else None
+            entities = build_geometry(gmsh, layout, lining=grid)
+            if grid is not None:
+                constrain_lining(gmsh, grid, layout,
+                                 [t for n, tags in entities.volumes.items()
+                                  if n.startswith("lining:") for t in tags])
             _physical_groups(gmsh, entities)
             field = gmsh.model.mesh.field.add("MathEval")
             gmsh.model.mesh.field.setString(field, "F", SizeField(rule, layout).expression)

@@ -34,7 +34,7 @@ __all__ = ["FORMAT_VERSION", "DEFAULT_CACHE_DIR", "cache_key", "entry", "lookup"
 logger = logging.getLogger(__name__)
 
 #: Bump when what is written (physical-group names, file layout) changes.
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: structured lining (mesh.lining)
 
 #: The files of an entry, and the checksum manifest that lists them.
 FILES = ("mesh.msh", "report.json")

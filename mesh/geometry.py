@@ -14,11 +14,13 @@ The pieces, all fragmented together so that the mesh is conforming:
 
 =====================  ==========================================================
 soil                   ``lining_outer <= r <= outer``, ``0 <= z <= outer_length``
-lining                 ``inner <= r <= lining_outer`` over the whole length
+lining cells           ``inner <= r <= lining_outer``, one per cell of the grid of
+                       :class:`mesh.lining.LiningGrid` (all but the near cell at the load
+                       meshed transfinite); labelled ``study`` for ``z <= study_length``
 study soil (tool)      ``lining_outer <= r <= study``, ``z <= study_length``
-study lining (tool)    the lining for ``z <= study_length``
 footprint (tool)       the lining under the quarter pad: polar angle within
-                       ``half_width / inner`` of the invert, ``z <= half_length``
+                       ``half_width / inner`` of the invert, ``z <= half_length`` (it
+                       splits the near cell)
 layers (tools)         soil between two interface heights
 =====================  ==========================================================
 
@@ -143,18 +145,20 @@ class Entities:
     load: int
 
 
-def _sector(occ, r_in: float, r_out: float, length: float, angle: float) -> int:
-    """Solid ``r_in <= r <= r_out``, ``0 <= z <= length``, polar angle in [-pi/2, -pi/2 + angle]."""
-    tag = occ.addCylinder(0.0, 0.0, 0.0, 0.0, 0.0, length, r_out, angle=angle)
+def _sector(occ, r_in: float, r_out: float, length: float, angle: float, *,
+            start_angle: float = -0.5 * math.pi, z0: float = 0.0) -> int:
+    """Solid ``r_in <= r <= r_out``, ``z0 <= z <= z0 + length``, polar angle in
+    ``[start_angle, start_angle + angle]``."""
+    tag = occ.addCylinder(0.0, 0.0, z0, 0.0, 0.0, length, r_out, angle=angle)
     if r_in > 0.0:
-        hole = occ.addCylinder(0.0, 0.0, 0.0, 0.0, 0.0, length, r_in, angle=angle)
+        hole = occ.addCylinder(0.0, 0.0, z0, 0.0, 0.0, length, r_in, angle=angle)
         (result,), _ = occ.cut([(3, tag)], [(3, hole)])
         tag = result[1]
-    occ.rotate([(3, tag)], 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, -0.5 * math.pi)
+    occ.rotate([(3, tag)], 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, start_angle)
     return tag
 
 
-def build_geometry(gmsh, layout: Layout) -> Entities:
+def build_geometry(gmsh, layout: Layout, lining=None) -> Entities:
     """Create the fragmented OCC model of ``layout`` in the current Gmsh model.
 
     Parameters
@@ -163,6 +167,8 @@ def build_geometry(gmsh, layout: Layout) -> Entities:
         The initialised ``gmsh`` module (passed in so that this module never starts Gmsh).
     layout : Layout
         The geometry.
+    lining : mesh.lining.LiningGrid, optional
+        The lining's block grid (required with a tunnel): the lining is built block by block.
 
     Returns
     -------
@@ -175,12 +181,17 @@ def build_geometry(gmsh, layout: Layout) -> Entities:
     ls, la = layout.study_length_m, layout.outer_length_m
 
     # Inputs in fragment order; each with a label used to classify the pieces.
+    # A block's labels are joined with "+": the lining blocks are objects like the soil.
     inputs: list[tuple[str, int]] = [("soil", _sector(occ, ro, ra, la, math.pi))]
     if layout.has_tunnel:
-        inputs.append(("lining", _sector(occ, ri, ro, la, math.pi)))
+        if lining is None:
+            raise ValueError("build_geometry needs the lining grid for a tunnel layout")
+        for a, z, _, labels in lining.cells():
+            tag = _sector(occ, ri, ro, z.end - z.start, a.end - a.start, start_angle=a.start,
+                          z0=z.start)
+            inputs.append(("+".join(sorted(labels)), tag))
     inputs.append(("study", _sector(occ, ro, rs, ls, math.pi)))
     if layout.has_tunnel:
-        inputs.append(("study", _sector(occ, ri, ro, ls, math.pi)))
         inputs.append(("footprint", _sector(occ, ri, ro, layout.footprint_half_length_m,
                                             layout.footprint_half_angle_rad)))
     if len(layout.layer_spans_y_m) > 1:
@@ -191,19 +202,21 @@ def build_geometry(gmsh, layout: Layout) -> Entities:
             soil_copy = occ.copy([(3, inputs[0][1])])
             pieces, _ = occ.intersect(soil_copy, [(3, box)])
             inputs.extend((f"layer{k}", tag) for _, tag in pieces)
-    objects = [(3, tag) for label, tag in inputs if label in ("soil", "lining")]
-    tools = [(3, tag) for label, tag in inputs if label not in ("soil", "lining")]
+    def is_object(label: str) -> bool:
+        return label == "soil" or "lining" in label.split("+")
+
+    objects = [(3, tag) for label, tag in inputs if is_object(label)]
+    tools = [(3, tag) for label, tag in inputs if not is_object(label)]
     _, piece_map = occ.fragment(objects, tools)
     occ.synchronize()
 
     # Labels per final volume, from the fragment map (objects first, then tools).
-    ordered = [x for x in inputs if x[0] in ("soil", "lining")] + \
-              [x for x in inputs if x[0] not in ("soil", "lining")]
+    ordered = [x for x in inputs if is_object(x[0])] + [x for x in inputs if not is_object(x[0])]
     labels: dict[int, set[str]] = {}
     for (label, _), pieces in zip(ordered, piece_map):
         for dim, tag in pieces:
             if dim == 3:
-                labels.setdefault(tag, set()).add(label)
+                labels.setdefault(tag, set()).update(label.split("+"))
     single_layer = layout.layer_index[0] if len(layout.layer_index) == 1 else None
     volumes: dict[str, list[int]] = {}
     for tag, lab in sorted(labels.items()):

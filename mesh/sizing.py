@@ -15,15 +15,18 @@ Gmsh's edges come out longer than the size asked for (box test: mean 1.29 h, 95t
 1.73 h), so the size asked for is ``size_factor * bound`` (default 0.57); the mesh report
 measures the edges against the bound itself.
 
-Other limits, each a bound in the same sense: the lining has at least
-``lining_elements_through_thickness`` elements through its thickness, ``d <= t / n_t``; the quarter
-pad footprint at least ``footprint_elements`` along each half-side. Away from these fine regions
-the size grows linearly with distance at slope ``growth_rate`` (each element about that fraction
-larger than its neighbour), up to the local limit. In the absorbing zone the size grows from the
+Other limits, each a bound in the same sense: in the plane of the lining (along the axis and
+around it) ``d <= p min(Vs_min, ...) / (n f_max)`` and ``d <= p lambda_b / n`` with ``lambda_b``
+the lining's bending wavelength at ``f_max`` (:func:`mesh.lining.bending_wavelength_m`); through
+its thickness the structured lining (:mod:`mesh.lining`) has at least
+``lining_elements_through_thickness`` layers; the quarter pad footprint at least
+``footprint_elements`` along each half-side. Away from the footprint the size grows linearly with
+distance at slope ``growth_rate`` (each element about that fraction larger than its neighbour),
+up to the local limit. In the absorbing zone the size grows from the
 study-area size with the depth into the zone, up to ``p Vs_min / (n_a f_max)`` (default
 ``n_a = 3``) so that the damped waves are still carried by the mesh.
 
-The ``"auto"`` absorbing thickness is one shear wavelength of the *fastest* layer (the longest
+The ``"auto"`` absorbing thickness is one P wavelength of the fastest layer (the longest
 wavelength) at the lowest frequency the mesh serves, capped: at low frequencies a wavelength is
 longer than any affordable model.
 """
@@ -39,7 +42,8 @@ from . import _validate as v
 from .geometry import Layout
 from .params import MeshSettings
 
-__all__ = ["SizeRule", "size_rule", "absorbing_thickness", "SizeField"]
+__all__ = ["SizeRule", "size_rule", "absorbing_thickness", "SizeField", "arc_spacing_m",
+           "ARC_SEGMENTS_PER_CIRCLE"]
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,9 @@ class SizeRule:
     """Bounds and Gmsh targets of the element size, m.
 
     ``*_bound_m`` are the limits the mesh must satisfy (checked by the report);
-    ``*_target_m = size_factor * bound`` is what Gmsh is asked for.
+    ``*_target_m = size_factor * bound`` is what Gmsh is asked for (and the exact in-plane
+    spacing of the structured lining). ``lining_bound_m`` bounds the lining's edges in its plane,
+    ``lining_thickness_bound_m = t / n_t`` through its thickness.
     """
 
     f_max_hz: float
@@ -58,6 +64,7 @@ class SizeRule:
     growth_rate: float
     bound_m: float
     lining_bound_m: float | None
+    lining_thickness_bound_m: float | None
     footprint_bound_m: float | None
     absorbing_bound_m: float
 
@@ -68,7 +75,7 @@ class SizeRule:
 
     @property
     def lining_target_m(self) -> float | None:
-        """Gmsh size in the lining, m (``None`` without a tunnel)."""
+        """In-plane spacing of the structured study lining, m (``None`` without a tunnel)."""
         return None if self.lining_bound_m is None else self.size_factor * self.lining_bound_m
 
     @property
@@ -82,19 +89,22 @@ class SizeRule:
         return self.size_factor * self.absorbing_bound_m
 
 
-def absorbing_thickness(spec: float | str, *, cap_m: float, fastest_shear_wave_speed_m_s: float,
+def absorbing_thickness(spec: float | str, *, cap_m: float, fastest_wave_speed_m_s: float,
                         band_min_hz: float | None) -> float:
     """Absorbing-zone thickness, m.
 
     Parameters
     ----------
     spec : float or "auto"
-        A thickness in m, or ``"auto"``: ``min(Vs_max / band_min_hz, cap_m)``, the cap when
-        ``band_min_hz`` is ``None``.
+        A thickness in m, or ``"auto"``: ``min(Vp_max / band_min_hz, cap_m)``, one wavelength of
+        the fastest (longest) body wave, the P wave, at the lowest frequency; the cap when
+        ``band_min_hz`` is ``None``. Sized for the P wave because it is the longest: on the
+        Stokes case at 125 Hz a zone one shear wavelength thick left a 25 % error, one P
+        wavelength 6.7 % (``docs/fem.md``).
     cap_m : float
         Upper limit of the automatic thickness, m.
-    fastest_shear_wave_speed_m_s : float
-        Fastest shear wave speed of the soil, m/s.
+    fastest_wave_speed_m_s : float
+        Fastest P-wave speed of the soil, m/s.
     band_min_hz : float or None
         Lowest frequency the mesh serves, Hz (> 0).
     """
@@ -103,11 +113,12 @@ def absorbing_thickness(spec: float | str, *, cap_m: float, fastest_shear_wave_s
     if band_min_hz is None:
         return float(cap_m)
     band_min_hz = v.positive("band_min_hz", band_min_hz, "Hz")
-    return min(fastest_shear_wave_speed_m_s / band_min_hz, float(cap_m))
+    return min(fastest_wave_speed_m_s / band_min_hz, float(cap_m))
 
 
 def size_rule(f_max_hz: float, *, slowest_shear_wave_speed_m_s: float, settings: MeshSettings,
               lining_thickness_m: float | None = None,
+              lining_bending_wavelength_m: float | None = None,
               footprint_half_sides_m: tuple[float, float] | None = None) -> SizeRule:
     """The size bounds for a mesh that serves frequencies up to ``f_max_hz``.
 
@@ -121,6 +132,8 @@ def size_rule(f_max_hz: float, *, slowest_shear_wave_speed_m_s: float, settings:
         Ratio, order, size factor, lining and footprint resolution, grading.
     lining_thickness_m : float, optional
         Lining thickness, m; ``None`` without a tunnel.
+    lining_bending_wavelength_m : float, optional
+        Bending wavelength of the lining at ``f_max_hz``, m; ``None`` without a tunnel.
     footprint_half_sides_m : (float, float), optional
         Half-length and half-width of the pad footprint, m; ``None`` without a tunnel.
     """
@@ -128,15 +141,31 @@ def size_rule(f_max_hz: float, *, slowest_shear_wave_speed_m_s: float, settings:
     vs = v.positive("slowest_shear_wave_speed_m_s", slowest_shear_wave_speed_m_s, "m/s")
     p, n = settings.element_order, settings.elements_per_wavelength
     bound = p * vs / (n * f_max_hz)
-    lining = footprint = None
-    if lining_thickness_m is not None:
-        lining = min(bound, lining_thickness_m / settings.lining_elements_through_thickness)
+    lining = through = footprint = None
+    if (lining_thickness_m is None) != (lining_bending_wavelength_m is None):
+        raise ValueError("size_rule needs both lining_thickness_m and lining_bending_wavelength_m "
+                         "for a tunnel, or neither")
+    if lining_bending_wavelength_m is not None:
+        wavelength = v.positive("lining_bending_wavelength_m", lining_bending_wavelength_m, "m")
+        lining = min(bound, p * wavelength / n)
+        through = v.positive("lining_thickness_m", lining_thickness_m, "m") / \
+            settings.lining_elements_through_thickness
     if footprint_half_sides_m is not None:
         footprint = min(lining if lining is not None else bound,
                         min(footprint_half_sides_m) / settings.footprint_elements)
     absorbing = p * vs / (settings.absorbing_elements_per_wavelength * f_max_hz)
     return SizeRule(f_max_hz, vs, p, n, settings.size_factor, settings.growth_rate, bound,
-                    lining, footprint, absorbing)
+                    lining, through, footprint, absorbing)
+
+
+#: Fewest elements per full circle around the lining: faceting a circle into n chords loses
+#: ``1 - sin(2 pi / n) / (2 pi / n)`` of its area, 0.16 % for n = 64.
+ARC_SEGMENTS_PER_CIRCLE = 64
+
+
+def arc_spacing_m(radius_m: float) -> float:
+    """Largest element size along a circle of ``radius_m`` (its curvature), m."""
+    return 2.0 * math.pi * radius_m / ARC_SEGMENTS_PER_CIRCLE
 
 
 class SizeField:
@@ -145,12 +174,19 @@ class SizeField:
     The same formula is handed to Gmsh as a ``MathEval`` field (:attr:`expression`) and evaluated
     here with numpy (:meth:`__call__`), so the report can compare each edge with what was asked.
 
-    ``h = min(h_soil, h_lining, h_footprint)`` with, for ``r = sqrt(x^2 + y^2)`` and the depth into
+    ``h = min(h_soil, h_footprint, h_arc)`` with, for ``r = sqrt(x^2 + y^2)`` and the depth into
     the absorbing zone ``s = max(r - r_study, z - l_study, 0)``::
 
         h_soil      = min(h_abs, h_t + g s)
-        h_lining    = h_l + g max(r - r_lining_outer, 0)
         h_footprint = h_f + g sqrt(max(x - x_f, 0)^2 + (y + r_inner)^2 + max(z - z_f, 0)^2)
+        h_arc       = 2 pi r_o / ARC_SEGMENTS_PER_CIRCLE + g max(r - r_o, 0)
+
+    ``h_arc`` keeps the lining's curvature resolved where the waves are long (chords of at most
+    ``2 pi / 64``: 0.16 % of the area lost to faceting).
+
+    The lining is structured (:mod:`mesh.lining`) except for its near cell around the load,
+    where this field grades the lining from the footprint's size to the structured blocks'
+    spacing at the cell's edge; elsewhere the field is what the soil bonded to it gets.
 
     The footprint term uses the distance to the footprint's chord box, which differs from the
     distance to the curved patch by less than its sagitta (3 mm for the Turin default).
@@ -162,12 +198,12 @@ class SizeField:
         depth = (f"max(max({r}-{layout.study_radius_m!r},z-{layout.study_length_m!r}),0)")
         terms = [f"min({rule.absorbing_target_m!r},{rule.target_m!r}+{g!r}*{depth})"]
         if layout.has_tunnel:
-            ro = layout.lining_outer_radius_m
-            terms.append(f"{rule.lining_target_m!r}+{g!r}*max({r}-{ro!r},0)")
             xf = layout.inner_radius_m * math.sin(layout.footprint_half_angle_rad)
             dist = (f"sqrt(max(x-{xf!r},0)^2+(y+{layout.inner_radius_m!r})^2"
                     f"+max(z-{layout.footprint_half_length_m!r},0)^2)")
             terms.append(f"{rule.footprint_target_m!r}+{g!r}*{dist}")
+            ro = layout.lining_outer_radius_m
+            terms.append(f"{arc_spacing_m(ro)!r}+{g!r}*max({r}-{ro!r},0)")
         expression = terms[0]
         for term in terms[1:]:
             expression = f"min({expression},{term})"

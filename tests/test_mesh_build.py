@@ -11,6 +11,7 @@ import pytest
 
 import mesh
 from mesh.geometry import half_annulus_area
+from mesh.lining import bending_wavelength_m, lining_grid
 
 VS = 200.0
 TUNNEL = mesh.Tunnel(1.0, 0.5, 30e9, 0.2, 2500.0, 0.03)
@@ -150,7 +151,8 @@ def test_size_rule_holds_or_is_explained(tunnel):
     assert rep.bound_m == pytest.approx(VS / (8 * F_MAX))
     study = {r.name: r for r in rep.regions}
     assert study["study soil"].bound_m == pytest.approx(1.0)
-    assert study["study lining"].bound_m == pytest.approx(0.25)  # t / 2
+    bending = bending_wavelength_m(TUNNEL.lining_material, TUNNEL.lining_thickness_m, F_MAX)
+    assert study["study lining"].bound_m == pytest.approx(min(1.0, bending / 8))  # in-plane
     for region in rep.regions[:-1]:
         # Gmsh followed the field: edges scatter about the target, mean 1.0-1.5 x target
         assert 0.5 < region.mean_over_target < 1.5, region
@@ -234,7 +236,25 @@ def test_skfem_assembles_on_the_hand_over(tunnel):
     from skfem import Basis, ElementTetP1, Functional
     basis = Basis(tunnel.skfem, ElementTetP1(), elements=tunnel.skfem.subdomains["lining:study"])
     volume = Functional(lambda w: 1.0 + 0.0 * w.x[0]).assemble(basis)
-    assert volume == pytest.approx(0.5 * math.pi * (1.5**2 - 1.0**2) * 3.0, rel=1e-3)
+    # faceting the arcs into chords of at most 2 pi / 64 loses at most 0.16 % of the area
+    assert volume == pytest.approx(0.5 * math.pi * (1.5**2 - 1.0**2) * 3.0, rel=2e-3)
+
+
+def test_structured_lining_has_its_layers_through_the_thickness(tunnel):
+    """Away from the load the lining's nodes lie on n_r + 1 equally spaced radii, n_r >= 2,
+    and its in-plane edges respect the in-plane bound."""
+    grid = lining_grid(tunnel.layout, tunnel.rule)
+    assert grid.radial_count >= 2
+    lining = np.concatenate([tunnel.skfem.subdomains[n] for n in ("lining:study",
+                                                                  "lining:absorbing")])
+    nodes = np.unique(tunnel.skfem.t[:, lining])
+    x, y, z = tunnel.skfem.p[:, nodes]
+    r, angle = np.hypot(x, y), np.arctan2(y, x)
+    far = (z > grid.near_length_m + 1e-9) | (angle > grid.near_angle_rad + 1e-9)
+    levels = 1.0 + 0.5 * np.arange(grid.radial_count + 1) / grid.radial_count
+    distance = np.min(np.abs(r[far, None] - levels[None, :]), axis=1)
+    assert distance.max() < 1e-6
+    assert all(np.any(np.abs(r[far] - level) < 1e-6) for level in levels)
 
 
 def test_fast_entities_match_scikit_fem(tunnel):

@@ -1,6 +1,7 @@
 """Parameter checks of ``mesh``: every bad input is rejected, naming itself, before Gmsh runs."""
 
 import copy
+import math
 import importlib
 import tomllib
 from pathlib import Path
@@ -8,6 +9,7 @@ from pathlib import Path
 import pytest
 
 import mesh
+from mesh.lining import bending_wavelength_m
 
 build_module = importlib.import_module("mesh.build")  # the module, not mesh.build()
 
@@ -139,7 +141,7 @@ def test_bad_material_and_footprint():
 
 
 def test_size_rule_order_ratio_and_auto_thickness(no_gmsh):
-    """d <= p Vs_min / (n f_max); the auto absorbing zone is min(Vs_max / f_low, cap)."""
+    """d <= p Vs_min / (n f_max); the auto absorbing zone is min(Vp_max / f_low, cap)."""
     layers = (mesh.SoilLayer("fast", 600.0, 0.3, 2000.0, 0.03, bottom_y_m=2.0),
               mesh.SoilLayer("slow", 150.0, 0.3, 2000.0, 0.03))
     domain = mesh.TunnelDomain(small_domain().tunnel, mesh.Soil(layers),
@@ -147,11 +149,23 @@ def test_size_rule_order_ratio_and_auto_thickness(no_gmsh):
     p1 = mesh.MeshSettings()
     layout, rule = mesh.plan_tunnel(domain, 50.0, settings=p1, band_min_hz=40.0)
     assert rule.bound_m == pytest.approx(150.0 / (8 * 50.0))
-    assert rule.lining_bound_m == pytest.approx(0.15)  # t / 2 < wavelength bound 0.375
-    assert layout.absorbing_thickness_m == 4.0  # 600 / 40 = 15 m, capped
-    layout, rule = mesh.plan_tunnel(domain, 250.0, settings=p1, band_min_hz=200.0)
-    assert layout.absorbing_thickness_m == pytest.approx(600.0 / 200.0)
-    assert rule.lining_bound_m == pytest.approx(150.0 / (8 * 250.0))  # wavelength < t / 2
+    tunnel = domain.tunnel
+    bending = bending_wavelength_m(tunnel.lining_material, tunnel.lining_thickness_m, 50.0)
+    # E t^3 / 12 (1 - nu^2) over rho t omega^2, by hand
+    d = tunnel.lining_youngs_modulus_pa * tunnel.lining_thickness_m**3 / (
+        12 * (1 - tunnel.lining_poisson_ratio**2))
+    omega = 2 * math.pi * 50.0
+    assert bending == pytest.approx(
+        2 * math.pi * (d / (tunnel.lining_density_kg_m3 * tunnel.lining_thickness_m
+                            * omega**2)) ** 0.25)
+    # in-plane: the soil's wavelength bound or the lining's bending wavelength / 8
+    assert rule.lining_bound_m == pytest.approx(min(150.0 / (8 * 50.0), bending / 8))
+    assert rule.lining_thickness_bound_m == pytest.approx(tunnel.lining_thickness_m / 2)
+    vp = layers[0].material.pressure_wave_speed_m_s  # the fastest body wave sets "auto"
+    assert layout.absorbing_thickness_m == 4.0  # Vp / 40 = 28 m, capped
+    layout, rule = mesh.plan_tunnel(domain, 500.0, settings=p1, band_min_hz=400.0)
+    assert layout.absorbing_thickness_m == pytest.approx(vp / 400.0)
+    assert rule.lining_bound_m == pytest.approx(150.0 / (8 * 500.0))  # soil wavelength governs
     _, rule2 = mesh.plan_tunnel(domain, 50.0, settings=mesh.MeshSettings(
         element_order=2, elements_per_wavelength=6.0), band_min_hz=40.0)
     assert rule2.bound_m == pytest.approx(2 * 150.0 / (6 * 50.0))
