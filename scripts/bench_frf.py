@@ -181,8 +181,9 @@ def worker_fem25d(site: dict, frequencies_hz: np.ndarray, workers: int) -> dict:
             "peak_gib": peak + sum(p for p, _ in usage.values()), "peak_gib_this_process": peak,
             "peak_gib_workers": sorted(p for p, _ in usage.values()), "workers": workers,
             "frequencies": int(frf.frequency_hz.size), "f_min_hz": float(frf.frequency_hz[0]),
-            "f_max_hz": float(frf.frequency_hz[-1]), "model": f"fem2.5d; {frf.attrs['mesh']}; "
-            f"{frf.attrs['factorisations']} factorisations; distances 0-{frf.max_distance_m:g} m"}
+            "f_max_hz": float(frf.frequency_hz[-1]), "bands": json.loads(frf.attrs["timings"]),
+            "model": f"fem2.5d; {frf.attrs['mesh']}; {frf.attrs['factorisations']} factorisations; "
+                     f"distances 0-{frf.max_distance_m:g} m"}
 
 
 def worker_fem3d_band(site: dict, band_hz: float, memory_limit_bytes: float) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import time
 import tomllib
@@ -364,6 +365,8 @@ def test_turin_soil_frf_dataset():
                               band_upper_edges_hz=(25.0,))
     frf = compute_soil_frf(site, [20.0, 25.0], settings=settings, progress=False)
     assert frf.attrs["model"] == "fem2.5d"
+    timings = json.loads(frf.attrs["timings"])
+    assert list(timings) == ["20-25 Hz"] and timings["20-25 Hz"]["seconds"] > timings["20-25 Hz"]["setup_s"] > 0
     assert frf.receiver_names == ("invert_sensor",)
     assert frf.invert_m_per_n.shape == (2, 11) and frf.receiver_m_per_n.shape == (2, 1, 11)
     magnitude = np.abs(frf.invert_m_per_n)

@@ -24,6 +24,7 @@ basis and solver live inside its task, and BLAS/MKL run single-threaded in both.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import math
 import time
@@ -373,6 +374,8 @@ def to_soil_frf(result: SectionFRF, model: SectionModel, settings: Fem25dSetting
         "factorisations": str(int(result.stats["solves"].sum())),
         "wavenumber_solver": settings.wavenumber_solver,
         "damping": "hysteretic",
+        "timings": json.dumps({f"{b['lower_hz']:g}-{b['upper_hz']:g} Hz": {
+            "dofs": b["n_dofs"], "setup_s": round(b["setup_s"], 3), "seconds": round(b["seconds"], 3)} for b in bands}),
     }
     return SoilFRF(
         frequency_hz=result.frequency_hz,
