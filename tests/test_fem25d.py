@@ -327,8 +327,8 @@ def test_reflection_free_far_field_decay(stokes_case):
 
 def test_bands_on_dask_give_the_serial_result():
     """Three bands as Dask tasks on two workers equal the serial sweep, nothing is left on the
-    cluster afterwards, and ``settings.workers`` alone starts (and stops) a local cluster with the
-    same result."""
+    cluster afterwards, ``settings.workers`` alone starts (and stops) a local cluster with the
+    same result, and so does a sweep inside a Dask task (in place)."""
     distributed = pytest.importorskip("distributed")
     model = SectionModel.full_space(SOIL, receivers=(Receiver("r", 1.0, 0.0),))
     common = dict(study_margin_m=2.0, pml_thickness_m=1.5, pml_elements=3, max_distance_m=5.0,
@@ -343,12 +343,15 @@ def test_bands_on_dask_give_the_serial_result():
         started = {task["key"].split("-")[2]: min(s["start"] for s in task["startstops"] if s["action"] == "compute")
                    for task in stream.data}  # keys: fem25d-band-<lower>-<upper>Hz-<run>
         assert sorted(started, key=started.get)[-1] == "8"  # costliest first: the lowest band starts last
+        # a sweep inside a Dask task (a parameter study's value) runs in place, not on a cluster of its own
+        nested = client.submit(compute_section_frf, model, frequency, settings=Fem25dSettings(workers=2, **common),
+                               progress=False).result()
         deadline = time.monotonic() + 10.0  # releases reach the scheduler asynchronously
         while client.who_has() and time.monotonic() < deadline:
             time.sleep(0.05)
         assert not client.who_has()  # the scattered model and the band results were released
     local = compute_section_frf(model, frequency, settings=Fem25dSettings(workers=2, **common), progress=False)
-    for result in (on_dask, local):
+    for result in (on_dask, local, nested):
         np.testing.assert_allclose(result.invert_m_per_n, serial.invert_m_per_n, rtol=1e-12, atol=0)
         np.testing.assert_allclose(result.receiver_m_per_n, serial.receiver_m_per_n, rtol=1e-12, atol=0)
         np.testing.assert_array_equal(result.stats["solves"], serial.stats["solves"])

@@ -171,7 +171,7 @@ def compute_section_frf(
         (`coupling.distributed.dask_client` in the scripts); ``settings.workers`` is then ignored.
         Without one, ``settings.workers == 1`` solves the bands in order in this process and
         ``settings.workers > 1`` on a local Dask cluster of that many single-threaded workers,
-        started for this call.
+        started for this call -- except inside a Dask task, which solves them in place.
     progress : bool, default: True
         A progress bar over frequencies (advanced per frequency in this process, per band on Dask).
 
@@ -201,7 +201,7 @@ def compute_section_frf(
     stats = {"bands": [], "wavenumbers": np.zeros(frequency.size, dtype=int),
              "solves": np.zeros(frequency.size, dtype=int)}
     bands = settings.bands(frequency)
-    in_process = client is None and (settings.workers == 1 or len(bands) == 1)
+    in_process = client is None and (settings.workers == 1 or len(bands) == 1 or _inside_dask_worker())
     bar = tqdm(total=frequency.size, desc="2.5D FRF", unit="f", disable=not progress)
     if in_process:
         results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices], bar.update))
@@ -219,6 +219,18 @@ def compute_section_frf(
                 bar.update(indices.size)
     stats["bands"].sort(key=lambda b: b["lower_hz"])
     return SectionFRF(frequency, distance, invert, receivers, stats)
+
+
+def _inside_dask_worker() -> bool:
+    """True in a Dask task (e.g. one value of a parameter study): its sweep runs in place, since
+    the cluster's cores are already busy and a worker process may not start a cluster of its own."""
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return False
+    return True
 
 
 def _dask_bands(client, model: SectionModel, settings: Fem25dSettings, bands, frequency: np.ndarray):
