@@ -26,7 +26,8 @@ Part 2 (``--full``), the site's full frequency grid (Turin: 1-300 Hz at 1 Hz) by
 * **3D** (``fem.sweep.compute_soil_frf``, serial in its process, every band meshed afresh): for
   each band of ``[fem] bands_hz`` the nodes, dofs and peak memory are first estimated from its
   size rule (`mesh.estimate`, `fem.memory`); a band over ``--memory-limit-gb`` is **not run**
-  (the memory guard would refuse it), the others run one process each.
+  (the memory guard would refuse it), the others run one process each (``--timeout-3d-s``
+  bounds each; a band stopped by it is reported and left out of the ratio).
 * the 2.5D path once more on exactly the frequencies the 3D bands computed, so that the ratio
   3D / 2.5D of wall time, CPU time and peak memory is taken on the same frequencies, in one run.
 
@@ -296,15 +297,15 @@ def summary_rows(full_25d: dict | None, bands_3d: list[dict], common_25d: dict |
         rows.append(measured("2.5D", "full sweep", full_25d))
     for band in bands_3d:
         memory = band["estimated_memory_gb"]
-        estimate = dict(estimated_nodes=band["estimated_nodes"], estimated_dofs=band["estimated_dofs"],
+        estimate = dict(frequencies=band["frequencies"], f_min_hz=band["f_min_hz"], f_max_hz=band["f_max_hz"],
+                        estimated_nodes=band["estimated_nodes"], estimated_dofs=band["estimated_dofs"],
                         estimated_memory_gb=round(memory, 2) if math.isfinite(memory) else "")
         variant = f"band <= {band['band_hz']:g} Hz"
         if "result" in band:
             rows.append(measured("3D", variant, band["result"], **estimate))
         else:
             row = dict.fromkeys(SUMMARY_COLUMNS, "")
-            row.update(path="3D", variant=variant, frequencies=band["frequencies"], f_min_hz=band["f_min_hz"],
-                       f_max_hz=band["f_max_hz"], run="no", model=band["why_not"], **estimate)
+            row.update(path="3D", variant=variant, run="no", model=band["why_not"], **estimate)
             rows.append(row)
     if common_25d is not None:
         rows.append(measured("2.5D", "3D's frequencies", common_25d))
@@ -397,10 +398,11 @@ def part2(args: argparse.Namespace, site: dict, report: dict) -> list[dict]:
     full = _run_worker("fem25d", args, frequency_hz=frequencies.tolist(), workers=args.workers)
     if full.get("status") == "ok":
         verdict = "meets" if full["seconds"] < GOAL_SECONDS else "misses"
+        parts = (f" ({full['peak_gib_this_process']:.2f} GiB this process + workers "
+                 f"{', '.join(f'{p:.2f}' for p in full['peak_gib_workers'])} GiB)" if full["peak_gib_workers"] else "")
         print(f"2.5D full sweep ({where}): {full['seconds']:.1f} s wall, {full['cpu_s']:.0f} s CPU, peak "
-              f"{full['peak_gib']:.2f} GiB ({full['peak_gib_this_process']:.2f} GiB this process + workers "
-              f"{', '.join(f'{p:.2f}' for p in full['peak_gib_workers']) or 'none'} GiB); {verdict} the "
-              f"{GOAL_SECONDS:g} s goal ({full['seconds'] / GOAL_SECONDS:.2f} of it)", flush=True)
+              f"{full['peak_gib']:.2f} GiB{parts}; {verdict} the {GOAL_SECONDS:g} s goal "
+              f"({full['seconds'] / GOAL_SECONDS:.2f} of it)", flush=True)
     else:
         print(f"2.5D full sweep: {full.get('status')}", flush=True)
 
@@ -414,7 +416,8 @@ def part2(args: argparse.Namespace, site: dict, report: dict) -> list[dict]:
         elif args.skip_3d:
             band["why_not"] = "not run: --skip-3d"
         else:
-            band["result"] = _run_worker("fem3d-band", args, band_hz=band["band_hz"], memory_limit_bytes=limit)
+            band["result"] = _run_worker("fem3d-band", args, timeout_s=args.timeout_3d_s, band_hz=band["band_hz"],
+                                         memory_limit_bytes=limit)
         state = band.get("why_not") or (
             f"ran: {band['result']['seconds']:.1f} s, peak {band['result']['peak_gib']:.2f} GiB"
             if band["result"].get("status") == "ok" else band["result"]["status"])
@@ -460,6 +463,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="part 2: estimate the 3D bands but run none of them (and so no ratio)")
     parser.add_argument("--workers", type=int, default=None,
                         help="part 2: Dask workers of the 2.5D path (default: one per core; 0: in its process)")
+    parser.add_argument("--timeout-3d-s", type=float, default=None,
+                        help="part 2: wall-time limit of each 3D band's process, s; a band stopped by it is "
+                             "reported and left out of the ratio (default: none)")
     parser.add_argument("--memory-limit-gb", type=float, default=None,
                         help="part 2: memory a 3D band may use, GB (default: $METROVIB_MEMORY_LIMIT_GB, else 80 %% "
                              "of the memory available at the start)")
@@ -474,7 +480,8 @@ def _parser() -> argparse.ArgumentParser:
 def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.Namespace:
     """Reject bad values (``parser.error``, naming the option, the value and the allowed range)."""
     positive = {"--f-max-hz": args.f_max_hz, "--obvious-memory-gb": args.obvious_memory_gb,
-                "--obvious-timeout-s": args.obvious_timeout_s, "--memory-limit-gb": args.memory_limit_gb}
+                "--obvious-timeout-s": args.obvious_timeout_s, "--memory-limit-gb": args.memory_limit_gb,
+                "--timeout-3d-s": args.timeout_3d_s}
     for name, value in positive.items():
         if value is not None and not (math.isfinite(value) and value > 0):
             parser.error(f"{name} must be a finite number > 0, got {value}")

@@ -106,6 +106,7 @@ def test_band_plan_follows_the_memory_limit(bench):
     (["--full", "--workers", "-1"], "--workers must be >= 0"),
     (["--full", "--memory-limit-gb", "nan"], "--memory-limit-gb must be a finite number > 0"),
     (["--obvious-sample", "0"], "--obvious-sample must be >= 1"),
+    (["--full", "--timeout-3d-s", "-5"], "--timeout-3d-s must be a finite number > 0"),
     (["--skip-part1"], "leaves nothing to run"),
     (["--skip-3d"], "--skip-3d applies to part 2"),
 ])
