@@ -66,7 +66,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="worker processes of the local cluster (default: one per core); 0: no Dask, "
                              "the bands one after another in this process")
     parser.add_argument("--threads", type=int, default=1,
-                        help="BLAS/MKL threads (set before NumPy loads); 1 is fastest for these small systems; default: %(default)s")
+                        help="BLAS/MKL threads of each band, in this process or a worker (Fem25dSettings.threads); "
+                             "1 is fastest for these small systems; default: %(default)s")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
