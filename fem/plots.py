@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_mesh_convergence"]
+__all__ = ["plot_mesh_convergence", "plot_cross_check"]
 
 
 def _pyplot():
@@ -49,5 +49,49 @@ def plot_mesh_convergence(path: str | Path, *, distance_m: np.ndarray, frequency
     ax.set(title="difference to the finest level", xlabel="free dofs", ylabel="max |H - H_finest| / max |H_finest|")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_cross_check(frf3, frf25, study_length_m: float, path: str | Path,
+                     distances_m: tuple[float, ...] = (0.0, 5.0, 10.0)) -> None:
+    """The 3D and 2.5D invert receptances against frequency at a few distances, and their
+    largest relative difference over the study area (``scripts/cross_check_3d.py``).
+
+    Parameters
+    ----------
+    frf3, frf25 : coupling.soil_frf.SoilFRF
+        The 3D and the 2.5D datasets (the 3D frequencies must lie in the 2.5D range).
+    study_length_m : float
+        Distances compared, ``0 .. study_length_m``, m.
+    path : str or Path
+        Output image.
+    distances_m : tuple of float
+        Distances of the magnitude curves, m.
+    """
+    plt = _pyplot()
+    f = frf3.frequency_hz
+    d = frf3.distance_m[frf3.distance_m <= study_length_m + 1e-9]
+    h3 = frf3.invert_at(f, d)
+    h25 = frf25.invert_at(f, d)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for k, probe in enumerate(distances_m):
+        i = int(np.argmin(np.abs(d - probe)))
+        colour = f"C{k}"
+        top.semilogy(f, np.abs(h3[:, i]), "o-", ms=3, color=colour, label=f"3D, d = {d[i]:g} m")
+        top.semilogy(f, np.abs(h25[:, i]), "--", color=colour, label=f"2.5D, d = {d[i]:g} m")
+    top.set_ylabel("|invert receptance| (m/N)")
+    top.legend(fontsize=8, ncol=2)
+    top.grid(True, which="both", alpha=0.3)
+    scale = np.max(np.abs(h25), axis=1)
+    bottom.plot(f, 100 * np.max(np.abs(h3 - h25), axis=1) / scale, "k.-", label="max over the study area")
+    bottom.plot(f, 100 * np.abs(h3[:, 0] - h25[:, 0]) / np.abs(h25[:, 0]), "C3.-", label="driving point")
+    bottom.axhline(10.0, color="0.5", lw=0.8, ls=":")
+    bottom.set_xlabel("frequency (Hz)")
+    bottom.set_ylabel("|H3D - H2.5D| / max|H2.5D| (%)")
+    bottom.legend(fontsize=8)
+    bottom.grid(True, alpha=0.3)
+    fig.suptitle("3D quarter model against the 2.5D model, invert line")
+    fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -5,14 +5,16 @@ proportional to ``h^-3``, so the node count is
 
     N ~ (1 / kappa) * integral over the model of h(x)^-3 dV,
 
-with ``h`` the closed-form size field handed to Gmsh (`mesh.sizing.SizeField`: lining,
-footprint, study area, grading and absorbing zone included). The integral is a Monte Carlo
-average over points drawn uniformly in the quarter annulus (fixed seed: the same estimate every
-time; 200,000 points, about 1 % noise). ``kappa`` was measured on the three Turin meshes of
-``docs/mesh.md`` (HXT, size factor 0.57): 1.24, 1.35 and 1.53 at 60, 150 and 300 Hz; its mean
-`NODE_DENSITY_FACTOR` = 1.37 puts every one of them within 12 %. Meshing memory: the same table
-measured 0.74, 0.95 and 3.4 GB peak RSS for 142k, 244k and 912k nodes, i.e. at most
-`MESHING_BYTES_PER_NODE` (3.8 kB) per node.
+with ``h`` the closed-form size field handed to Gmsh (`mesh.sizing.SizeField`: footprint,
+study area, the lining's arc spacing, grading and absorbing zone included), integrated over the
+soil; the structured lining's nodes are counted exactly from its block grid
+(`mesh.lining.lining_grid`). The integral is a Monte Carlo average over points drawn uniformly in
+the soil's quarter annulus (fixed seed: the same estimate every time; 200,000 points, about 1 %
+noise). ``kappa`` was measured on the four Turin meshes of ``docs/mesh.md`` (HXT, size factor
+0.57, structured lining): 1.40, 1.20, 1.43 and 1.54 at 15, 60, 150 and 300 Hz; their mean
+`NODE_DENSITY_FACTOR` = 1.39 puts every one of them within 12 %. Meshing memory: peak RSS 0.74,
+0.95 and 3.4 GB measured for 142k, 244k and 912k nodes (the isotropic-lining meshes), i.e. at
+most `MESHING_BYTES_PER_NODE` (3.8 kB) per node.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import math
 import numpy as np
 
 from .build import plan_tunnel
+from .lining import lining_grid
 from .params import MeshSettings, TunnelDomain
 from .sizing import SizeField
 
@@ -29,7 +32,7 @@ __all__ = ["NODE_DENSITY_FACTOR", "MESHING_BYTES_PER_NODE", "estimate_nodes",
            "estimate_tunnel_mesh"]
 
 #: ``integral h^-3 dV / nodes``, measured on the Turin meshes (see the module docstring).
-NODE_DENSITY_FACTOR = 1.37
+NODE_DENSITY_FACTOR = 1.39
 #: Peak resident memory of meshing, reading back and reporting, per node (Turin, 300 Hz).
 MESHING_BYTES_PER_NODE = 3.8e3
 
@@ -37,15 +40,25 @@ _SAMPLES = 200_000
 
 
 def estimate_nodes(layout, rule, *, samples: int = _SAMPLES, seed: int = 0) -> int:
-    """Estimated node count of the mesh Gmsh would make for ``layout`` and ``rule``."""
+    """Estimated node count of the mesh Gmsh would make for ``layout`` and ``rule``.
+
+    The soil by the size-field integral; the structured lining (tunnel layouts) exactly, as the
+    nodes of its block grid (the unstructured near cell counted as if it were structured).
+    """
     rng = np.random.default_rng(seed)
-    ri, ra, la = layout.inner_radius_m, layout.outer_radius_m, layout.outer_length_m
-    r = np.sqrt(rng.uniform(ri**2, ra**2, samples))  # uniform in area
+    ro, ra, la = layout.lining_outer_radius_m, layout.outer_radius_m, layout.outer_length_m
+    r = np.sqrt(rng.uniform(ro**2, ra**2, samples))  # uniform in area
     angle = rng.uniform(-0.5 * math.pi, 0.5 * math.pi, samples)
     points = np.column_stack([r * np.cos(angle), r * np.sin(angle), rng.uniform(0.0, la, samples)])
-    volume = 0.5 * math.pi * (ra**2 - ri**2) * la
+    volume = 0.5 * math.pi * (ra**2 - ro**2) * la
     integral = volume * float(np.mean(SizeField(rule, layout)(points) ** -3.0))
-    return int(round(integral / NODE_DENSITY_FACTOR))
+    soil = integral / NODE_DENSITY_FACTOR
+    if not layout.has_tunnel:
+        return int(round(soil))
+    grid = lining_grid(layout, rule)
+    around = sum(s.count for s in grid.angles) + 1
+    along = sum(s.count for s in grid.z) + 1
+    return int(round(soil + around * along * grid.radial_count))  # outer surface in the soil's
 
 
 def estimate_tunnel_mesh(domain: TunnelDomain, f_max_hz: float, *, settings: MeshSettings | None = None,

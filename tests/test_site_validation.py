@@ -137,10 +137,10 @@ def test_a_band_that_would_not_fit_in_memory_is_refused_with_its_estimate_and_wh
     site = _site("fem.frequency_max_hz", 150.0)
     site["fem"]["bands_hz"] = [60.0, 150.0]
     with pytest.raises(SiteError) as caught:
-        check_site(site, fem=True, memory_limit_bytes=8e9)
+        check_site(site, fem=True, memory_limit_bytes=4e9)
     (problem,) = [p for p in caught.value.problems if "150 Hz" in p]
     assert "the FEM band <= 150 Hz (" in problem and "dofs, solver amg) needs about" in problem
-    assert "more than the memory limit of 8.0 GB" in problem
+    assert "more than the memory limit of 4.0 GB" in problem
     assert "the highest band edge that fits is about" in problem
     fits = float(problem.split("fits is about ")[1].split(" Hz")[0])
     assert 60.0 < fits < 150.0
@@ -175,10 +175,12 @@ def test_memory_model_reproduces_its_measurement_and_scales_as_n_to_four_thirds(
     memory.check_memory("band X", 9e9, limit_bytes=10e9)
 
 
-@pytest.mark.parametrize("band_min_hz,f_max_hz,measured_nodes", [(1.0, 60.0, 142_409), (60.0, 150.0, 243_711),
-                                                                  (150.0, 300.0, 912_405)])
+@pytest.mark.parametrize("band_min_hz,f_max_hz,measured_nodes", [(1.0, 15.0, 7_754), (1.0, 60.0, 17_394),
+                                                                  (60.0, 150.0, 144_118),
+                                                                  (150.0, 300.0, 1_005_482)])
 def test_mesh_size_estimate_within_12_percent_of_the_turin_meshes(band_min_hz, f_max_hz, measured_nodes):
-    """The node counts of docs/mesh.md (Gmsh HXT, size factor 0.57), estimated without meshing."""
+    """The node counts of docs/mesh.md (Gmsh HXT, size factor 0.57, structured lining),
+    estimated without meshing."""
     domain, settings = mesh.TunnelDomain.from_site(TURIN), mesh.MeshSettings.from_site(TURIN)
     estimate = estimate_tunnel_mesh(domain, f_max_hz, settings=settings, band_min_hz=band_min_hz)
     assert estimate["nodes"] == pytest.approx(measured_nodes, rel=0.12)
@@ -203,4 +205,5 @@ def test_main_job_checks_the_site_before_any_work(tmp_path, capsys):
         predict_site.main(["--site", str(site), "--soil", "fem", "--memory-limit-gb", "1", "--quiet",
                            "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert "the FEM band <= 60 Hz" in err and "more than the memory limit of 1.0 GB" in err
+    assert "the FEM band <= 150 Hz" in err and "more than the memory limit of 1.0 GB" in err
+    assert "the FEM band <= 60 Hz" not in err  # 17k nodes: it fits
