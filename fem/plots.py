@@ -86,9 +86,14 @@ def plot_cross_check(frf3, frf25, study_length_m: float, path: str | Path,
     scale = np.max(np.abs(h25), axis=1)
     bottom.plot(f, 100 * np.max(np.abs(h3 - h25), axis=1) / scale, "k.-", label="max over the study area")
     bottom.plot(f, 100 * np.abs(h3[:, 0] - h25[:, 0]) / np.abs(h25[:, 0]), "C3.-", label="driving point")
+    for k, probe in enumerate(distances_m[1:], start=1):
+        i = int(np.argmin(np.abs(d - probe)))
+        bottom.plot(f, 100 * np.abs(h3[:, i] - h25[:, i]) / np.abs(h25[:, i]), ".-", color=f"C{k}",
+                    label=f"at d = {d[i]:g} m, relative to |H2.5D(d)|")
     bottom.axhline(10.0, color="0.5", lw=0.8, ls=":")
     bottom.set_xlabel("frequency (Hz)")
-    bottom.set_ylabel("|H3D - H2.5D| / max|H2.5D| (%)")
+    bottom.set_ylabel("relative difference (%)")
+    bottom.set_yscale("log")
     bottom.legend(fontsize=8)
     bottom.grid(True, alpha=0.3)
     fig.suptitle("3D quarter model against the 2.5D model, invert line")

@@ -79,7 +79,7 @@ def cached_soil_frf(site: dict, *, cache_dir: str | Path = DEFAULT_CACHE_DIR) ->
 
 
 def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE_DIR,
-                          progress: bool = True, **sweep_options):
+                          progress: bool = True, client=None, **sweep_options):
     """The soil FRF dataset of a site by its ``[fem] model``, from the cache when present.
 
     Parameters
@@ -90,8 +90,11 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
         Cache folder; None computes without reading or writing a cache.
     progress : bool, default: True
         Progress bars.
+    client : distributed.Client, optional
+        Run the sweep's tasks (3D chunks, 2.5D bands) on this Dask cluster; default: the 3D sweep
+        in this process, the 2.5D bands on a local cluster of up to two workers.
     **sweep_options
-        For ``"fem3d"``: passed to `fem.sweep.compute_soil_frf` (``mesh_cache_dir``, ``client``,
+        For ``"fem3d"``: passed to `fem.sweep.compute_soil_frf` (``mesh_cache_dir``,
         ``memory_limit_bytes``, ...); the 2.5D model takes none (a ``TypeError`` names them).
 
     Returns
@@ -100,7 +103,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
     """
     fem = FemSettings.from_site(site)
     if fem.model == "fem3d":
-        return compute_3d(site, cache_dir=cache_dir, progress=progress, **sweep_options)
+        return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
     if sweep_options:
         raise TypeError(f"{', '.join(sorted(sweep_options))}: options of the 3D sweep (fem.sweep), "
                         f"but this site's [fem] model is {fem.model!r}")
@@ -116,7 +119,8 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
             return SoilFRF.from_netcdf(entry)
         except (OSError, ValueError) as error:  # corrupt or truncated: recompute
             logger.warning("recomputing the 2.5D FRFs: cache entry %s unreadable (%s)", entry, error)
-    frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), progress=progress)
+    frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
+                      progress=progress)
     frf = replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
     if entry is not None:
         entry.parent.mkdir(parents=True, exist_ok=True)

@@ -141,15 +141,14 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
     limit = None if args.memory_limit_gb is None else 1e9 * args.memory_limit_gb
     check_site(site, base_dir=args.site.parent, fem=True, memory_limit_bytes=limit, strict=args.strict,
                source=str(args.site))
-    if soil_model(site) != "fem3d":  # the 2.5D sweep: its own band workers, no mesh cache
-        frf = compute_site_soil_frf(site, cache_dir=args.frf_cache_dir)
+    options = dict(cache_dir=args.frf_cache_dir)
+    if soil_model(site) == "fem3d":  # the 2.5D model has no mesh cache or memory guard of its own
+        options.update(mesh_cache_dir=args.cache_dir, memory_limit_bytes=limit)
+    if args.workers == 0 and args.scheduler is None:
+        frf = compute_site_soil_frf(site, **options)
     else:
-        options = dict(cache_dir=args.frf_cache_dir, mesh_cache_dir=args.cache_dir, memory_limit_bytes=limit)
-        if args.workers == 0 and args.scheduler is None:
-            frf = compute_site_soil_frf(site, **options)
-        else:
-            with dask_client(args.scheduler, workers=args.workers) as client:
-                frf = compute_site_soil_frf(site, client=client, **options)
+        with dask_client(args.scheduler, workers=args.workers) as client:
+            frf = compute_site_soil_frf(site, client=client, **options)
     out.parent.mkdir(parents=True, exist_ok=True)
     frf.to_netcdf(out.with_suffix(".nc"))
     frf.to_csv(out.with_suffix(".csv"))
