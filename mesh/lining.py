@@ -7,24 +7,24 @@ at 10 Hz. A structured mesh decouples the two directions:
 
 * **through the thickness** ``n_r = max(n_t, ceil(t / s))`` equal layers, ``s`` the in-plane
   spacing of the study lining (at least ``n_t``, and never coarser than in the plane);
-* **in the plane** (along the axis and around the circumference) the spacing of the soil it is
-  bonded to, limited by the lining's own bending wavelength (:func:`bending_wavelength_m`, via the
-  rule's ``lining_bound_m``), graded from the pad footprint outward at the size field's growth
-  rate and, in the absorbing zone, with the depth into it, as the soil is.
+* **in the plane** (along the axis and around the circumference) one uniform spacing: the
+  soil's target, limited by the lining's own bending wavelength (:func:`bending_wavelength_m`, via
+  the rule's ``lining_bound_m``) and by its curvature (:func:`mesh.sizing.arc_spacing_m`), the
+  same in both directions so that the soil meets well-shaped triangles.
 
-The lining is cut into blocks by polar-angle breakpoints (the invert ``-pi/2``, the footprint's
-edge, the end of the grading, the angles where soil-layer interfaces meet the outer lining surface,
-the crown ``pi/2``) and axial breakpoints (0, the footprint's end, the end of the grading, the
-study length, the outer length). Every block is a topological hexahedron (inner and outer
-cylinder patches, two radial or symmetry planes, two cross-sections), so Gmsh meshes it
-transfinite; with triangulated faces it splits each hexahedral cell into tetrahedra, conforming
-with the unstructured soil around it. The block under the quarter pad footprint is the footprint
-volume of :mod:`mesh.geometry`.
+The lining is cut into blocks by polar-angle breakpoints (the invert ``-pi/2``, the end of the
+near cell, the angles where soil-layer interfaces meet the outer lining surface, the crown
+``pi/2``) and axial breakpoints (0, the end of the near cell, the study length, the outer
+length). Every block but the near cell is a topological hexahedron (inner and outer cylinder
+patches, two radial or symmetry planes, two cross-sections), meshed transfinite: Gmsh splits each
+hexahedral cell into tetrahedra, conforming with the unstructured soil around it
+(:func:`constrain_lining` gives the corners so that they conform). One count per segment keeps
+opposite edges of every face equal, as a transfinite face needs.
 
-One curve count per segment of each direction keeps opposite edges of every face equal, as a
-transfinite face needs; a segment's count is ``ceil(integral ds / h(s))`` of the 1D target size
-``h`` along it, with a geometric progression from its size at one end to the other (exact for the
-size field's linear growth).
+The **near cell** around the load (:func:`near_cell_extent`) is one unstructured volume, split by
+the footprint volume of :mod:`mesh.geometry`: there the size field grades the lining from the
+footprint's size to the blocks' spacing, which a transfinite count (one per segment, along the
+whole tunnel) cannot do without needle elements.
 """
 
 from __future__ import annotations
