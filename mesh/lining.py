@@ -108,8 +108,8 @@ def _segments(breaks: list[float], spacing: float, scale: float = 1.0) -> tuple[
 def near_cell_extent(layout: Layout, rule: SizeRule) -> tuple[float, float]:
     """``(polar angle, axial position)`` where the lining's near cell ends.
 
-    The near cell reaches from the load over the footprint and the length over which the size
-    field grows from the footprint's size to the lining's in-plane spacing (at least one
+    The near cell reaches from the load over the footprint, the refined radius and the length
+    over which the size field grows from there to the lining's in-plane spacing (at least one
     spacing), so that every structured block is uniform in the plane: a transfinite count runs
     the whole length of its segment, and a fine count there would make needle triangles on the
     lining surface (and slivers in the soil against them) all along the tunnel. Unstructured, it
@@ -117,7 +117,9 @@ def near_cell_extent(layout: Layout, rule: SizeRule) -> tuple[float, float]:
     """
     s_t = min(rule.lining_target_m, arc_spacing_m(layout.lining_outer_radius_m))
     s_f = min(rule.footprint_target_m, s_t)
-    grading = max((s_t - s_f) / rule.growth_rate, s_t)
+    s_n = min(rule.near_lining_target_m, s_t)
+    g = rule.growth_rate
+    grading = max((s_t - s_f) / g, rule.lining_refined_radius_m + (s_t - s_n) / g, s_t)
     ro = layout.lining_outer_radius_m
     theta_f = -0.5 * math.pi + layout.footprint_half_angle_rad
     interfaces = _interface_angles(layout)

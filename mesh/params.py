@@ -346,7 +346,15 @@ class MeshSettings:
     algorithm_3d : {"hxt", "delaunay", "frontal"}, default: "hxt"
         Gmsh 3D algorithm.
     lining_elements_through_thickness : int, default: 2
-        Minimum number of elements through the lining thickness.
+        Minimum number of node spacings through the lining thickness: elements for P1; a P2
+        element has two, so with ``element_order = 2`` one element through the thickness meets
+        the default (measured on Turin: within 0.3 % of two P2 elements at the driving point).
+    lining_refined_radius_m : float, default: 1.0
+        Distance from the pad footprint within which the lining's near cell is meshed
+        isotropically with ``lining_elements_through_thickness`` elements through the thickness
+        (beyond it the size grows to the structured blocks' spacing): P1 tetrahedra are too
+        stiff in bending, and the lining bends under the load over about its elastic length
+        ``(4 D / k)^(1/4)``, 1.1 m for Turin (``docs/mesh.md``).
     footprint_elements : int, default: 2
         Minimum number of elements along each half-side of the quarter pad footprint.
     growth_rate : float, default: 0.15
@@ -362,6 +370,7 @@ class MeshSettings:
     size_factor: float = 0.57
     algorithm_3d: str = "hxt"
     lining_elements_through_thickness: int = 2
+    lining_refined_radius_m: float = 1.0
     footprint_elements: int = 2
     growth_rate: float = 0.15
     absorbing_elements_per_wavelength: float = 3.0
@@ -377,6 +386,8 @@ class MeshSettings:
         object.__setattr__(self, "lining_elements_through_thickness", v.integer(
             "mesh.lining_elements_through_thickness", self.lining_elements_through_thickness,
             minimum=1))
+        object.__setattr__(self, "lining_refined_radius_m", v.non_negative(
+            "mesh.lining_refined_radius_m", self.lining_refined_radius_m, "m"))
         object.__setattr__(self, "footprint_elements", v.integer(
             "mesh.footprint_elements", self.footprint_elements, minimum=1))
         object.__setattr__(self, "growth_rate", v.in_range(

@@ -2,7 +2,8 @@
 
 The size rule is a bound on the edge length ``d``, so the report measures every edge of each
 region against its bound (``docs/mesh.md``): the study soil against ``p Vs_min / (n f_max)``, the
-lining against the same bound or ``t / n_t`` if smaller, the absorbing zone against its local
+lining against its in-plane bound (the soil's, or the lining's bending wavelength over ``n``), the
+absorbing zone against its local
 target divided by ``size_factor``. The quality measure is the normalised radius ratio
 ``3 r_in / r_circ`` (1 for the regular tetrahedron, 0 for a flat one).
 """

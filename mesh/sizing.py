@@ -53,7 +53,8 @@ class SizeRule:
     ``*_bound_m`` are the limits the mesh must satisfy (checked by the report);
     ``*_target_m = size_factor * bound`` is what Gmsh is asked for (and the exact in-plane
     spacing of the structured lining). ``lining_bound_m`` bounds the lining's edges in its plane,
-    ``lining_thickness_bound_m = t / n_t`` through its thickness.
+    ``lining_thickness_bound_m = p t / n_t`` through its thickness (everywhere in the structured
+    blocks, and isotropically within ``lining_refined_radius_m`` of the footprint).
     """
 
     f_max_hz: float
@@ -65,6 +66,7 @@ class SizeRule:
     bound_m: float
     lining_bound_m: float | None
     lining_thickness_bound_m: float | None
+    lining_refined_radius_m: float | None
     footprint_bound_m: float | None
     absorbing_bound_m: float
 
@@ -82,6 +84,14 @@ class SizeRule:
     def footprint_target_m(self) -> float | None:
         """Gmsh size on the pad footprint, m (``None`` without a tunnel)."""
         return None if self.footprint_bound_m is None else self.size_factor * self.footprint_bound_m
+
+    @property
+    def near_lining_target_m(self) -> float | None:
+        """Gmsh size near the load, within ``lining_refined_radius_m`` of the footprint, m:
+        ``size_factor * min(p t / n_t, lining_bound_m)`` (``None`` without a tunnel)."""
+        if self.lining_bound_m is None:
+            return None
+        return self.size_factor * min(self.lining_thickness_bound_m, self.lining_bound_m)
 
     @property
     def absorbing_target_m(self) -> float:
@@ -141,21 +151,23 @@ def size_rule(f_max_hz: float, *, slowest_shear_wave_speed_m_s: float, settings:
     vs = v.positive("slowest_shear_wave_speed_m_s", slowest_shear_wave_speed_m_s, "m/s")
     p, n = settings.element_order, settings.elements_per_wavelength
     bound = p * vs / (n * f_max_hz)
-    lining = through = footprint = None
+    lining = through = refined = footprint = None
     if (lining_thickness_m is None) != (lining_bending_wavelength_m is None):
         raise ValueError("size_rule needs both lining_thickness_m and lining_bending_wavelength_m "
                          "for a tunnel, or neither")
     if lining_bending_wavelength_m is not None:
         wavelength = v.positive("lining_bending_wavelength_m", lining_bending_wavelength_m, "m")
         lining = min(bound, p * wavelength / n)
-        through = v.positive("lining_thickness_m", lining_thickness_m, "m") / \
+        # n_t counts node spacings, as n does: a P2 element through the thickness has two
+        through = p * v.positive("lining_thickness_m", lining_thickness_m, "m") / \
             settings.lining_elements_through_thickness
+        refined = settings.lining_refined_radius_m
     if footprint_half_sides_m is not None:
         footprint = min(lining if lining is not None else bound,
                         min(footprint_half_sides_m) / settings.footprint_elements)
     absorbing = p * vs / (settings.absorbing_elements_per_wavelength * f_max_hz)
     return SizeRule(f_max_hz, vs, p, n, settings.size_factor, settings.growth_rate, bound,
-                    lining, through, footprint, absorbing)
+                    lining, through, refined, footprint, absorbing)
 
 
 #: Fewest elements per full circle around the lining: faceting a circle into n chords loses
@@ -174,12 +186,17 @@ class SizeField:
     The same formula is handed to Gmsh as a ``MathEval`` field (:attr:`expression`) and evaluated
     here with numpy (:meth:`__call__`), so the report can compare each edge with what was asked.
 
-    ``h = min(h_soil, h_footprint, h_arc)`` with, for ``r = sqrt(x^2 + y^2)`` and the depth into
-    the absorbing zone ``s = max(r - r_study, z - l_study, 0)``::
+    ``h = min(h_soil, h_footprint, h_near, h_arc)`` with, for ``r = sqrt(x^2 + y^2)``, the
+    distance ``e = sqrt(max(x - x_f, 0)^2 + (y + r_inner)^2 + max(z - z_f, 0)^2)`` to the
+    footprint and the depth into the absorbing zone ``s = max(r - r_study, z - l_study, 0)``::
 
         h_soil      = min(h_abs, h_t + g s)
-        h_footprint = h_f + g sqrt(max(x - x_f, 0)^2 + (y + r_inner)^2 + max(z - z_f, 0)^2)
+        h_footprint = h_f + g e
+        h_near      = h_n + g max(e - R_n, 0),   h_n = size_factor min(p t / n_t, lining bound)
         h_arc       = 2 pi r_o / ARC_SEGMENTS_PER_CIRCLE + g max(r - r_o, 0)
+
+    ``h_near`` keeps ``n_t`` elements through the lining within ``R_n = lining_refined_radius_m``
+    of the load, where the lining bends under the footprint.
 
     ``h_arc`` keeps the lining's curvature resolved where the waves are long (chords of at most
     ``2 pi / 64``: 0.16 % of the area lost to faceting).
@@ -202,6 +219,7 @@ class SizeField:
             dist = (f"sqrt(max(x-{xf!r},0)^2+(y+{layout.inner_radius_m!r})^2"
                     f"+max(z-{layout.footprint_half_length_m!r},0)^2)")
             terms.append(f"{rule.footprint_target_m!r}+{g!r}*{dist}")
+            terms.append(f"{rule.near_lining_target_m!r}+{g!r}*max({dist}-{rule.lining_refined_radius_m!r},0)")
             ro = layout.lining_outer_radius_m
             terms.append(f"{arc_spacing_m(ro)!r}+{g!r}*max({r}-{ro!r},0)")
         expression = terms[0]

@@ -12,6 +12,7 @@ import pytest
 import mesh
 from mesh.geometry import half_annulus_area
 from mesh.lining import bending_wavelength_m, lining_grid
+from mesh.sizing import SizeField, arc_spacing_m
 
 VS = 200.0
 TUNNEL = mesh.Tunnel(1.0, 0.5, 30e9, 0.2, 2500.0, 0.03)
@@ -286,3 +287,20 @@ def test_turin_default_at_60_hz(tmp_path):
     a, b, c = (pts[:, i].T for i in range(3))
     area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
     assert area == pytest.approx(0.10 * 0.15, rel=1e-3)
+
+
+def test_the_lining_is_refined_isotropically_near_the_load(tunnel):
+    """Within lining_refined_radius_m of the footprint the field asks for the near-lining size
+    (t / n_t elements through the thickness); well beyond it, for coarser elements."""
+    rule, layout = tunnel.rule, tunnel.layout
+    field = SizeField(rule, layout)
+    r = 0.5 * (layout.inner_radius_m + layout.lining_outer_radius_m)
+    zf = layout.footprint_half_length_m
+    near = field(np.array([[0.0, -r, zf + 0.8 * rule.lining_refined_radius_m]]))[0]
+    far = field(np.array([[0.0, -r, zf + rule.lining_refined_radius_m + 2.0]]))[0]
+    assert rule.near_lining_target_m == pytest.approx(
+        rule.size_factor * min(TUNNEL.lining_thickness_m / 2, rule.lining_bound_m))
+    assert near <= rule.near_lining_target_m + 1e-12
+    # beyond it only the soil's target and the lining's curvature limit the size
+    assert far == pytest.approx(min(rule.target_m, arc_spacing_m(layout.lining_outer_radius_m)))
+    assert far > near

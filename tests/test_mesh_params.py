@@ -169,6 +169,8 @@ def test_size_rule_order_ratio_and_auto_thickness(no_gmsh):
     _, rule2 = mesh.plan_tunnel(domain, 50.0, settings=mesh.MeshSettings(
         element_order=2, elements_per_wavelength=6.0), band_min_hz=40.0)
     assert rule2.bound_m == pytest.approx(2 * 150.0 / (6 * 50.0))
+    # n_t counts node spacings: one P2 element through the lining has two
+    assert rule2.lining_thickness_bound_m == pytest.approx(tunnel.lining_thickness_m)
     layout, _ = mesh.plan_tunnel(domain, 50.0, settings=p1)
     assert layout.absorbing_thickness_m == 4.0  # no band given: the cap
     # a layer entirely above the model is not present: its Vs does not set the bound
