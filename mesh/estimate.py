@@ -10,9 +10,12 @@ study area, the lining's arc spacing, grading and absorbing zone included), inte
 soil; the structured lining's nodes are counted exactly from its block grid
 (`mesh.lining.lining_grid`). The integral is a Monte Carlo average over points drawn uniformly in
 the soil's quarter annulus (fixed seed: the same estimate every time; 200,000 points, about 1 %
-noise). ``kappa`` was measured on the four Turin meshes of ``docs/mesh.md`` (HXT, size factor
-0.57, structured lining): 1.40, 1.20, 1.43 and 1.54 at 15, 60, 150 and 300 Hz; their mean
-`NODE_DENSITY_FACTOR` = 1.39 puts every one of them within 12 %. Meshing memory: peak RSS 0.74,
+noise). ``kappa`` was measured on the four Turin P1 meshes of ``docs/mesh.md`` (HXT, size factor
+0.57, structured lining): 0.93, 1.13, 1.43 and 1.54 at 15, 60, 150 and 300 Hz. It grows with
+f_max because the refined, graded region around the load (denser per ``h^-3`` than the bulk)
+weighs less in bigger meshes. `NODE_DENSITY_FACTOR` = 1.48 fits the bands the memory guard is for:
+within 4 % at 150 and 300 Hz; the small low bands come out 20-27 % low.
+Meshing memory: peak RSS 0.74,
 0.95 and 3.4 GB measured for 142k, 244k and 912k nodes (the isotropic-lining meshes), i.e. at
 most `MESHING_BYTES_PER_NODE` (3.8 kB) per node.
 """
@@ -32,7 +35,7 @@ __all__ = ["NODE_DENSITY_FACTOR", "MESHING_BYTES_PER_NODE", "estimate_nodes",
            "estimate_tunnel_mesh"]
 
 #: ``integral h^-3 dV / nodes``, measured on the Turin meshes (see the module docstring).
-NODE_DENSITY_FACTOR = 1.39
+NODE_DENSITY_FACTOR = 1.48
 #: Peak resident memory of meshing, reading back and reporting, per node (Turin, 300 Hz).
 MESHING_BYTES_PER_NODE = 3.8e3
 
