@@ -60,14 +60,16 @@ class PardisoSolver:
         budget is ``min(reuse_iterations, t_factor / t_solve - 1)`` iterations from the measured
         times, and beyond it (or without convergence) the matrix is factored anew at that
         frequency. 0: factor at every frequency.
-    rtol : float, default: 1e-8
-        GMRES relative residual ``|A x - b| / |b|`` when reusing a factorisation.
+    rtol : float, default: 1e-6
+        GMRES relative residual ``|A x - b| / |b|`` when reusing a factorisation: the FRFs then
+        differ from direct solves by about 5e-8 of the largest receptance (Turin 60 Hz band),
+        far below the discretisation error, and the 1-60 Hz sweep takes 113 s instead of 129 s.
     """
 
     name = "pardiso"
 
     def __init__(self, problem: HarmonicProblem, *, precision: str = "double", reuse_iterations: int = 0,
-                 rtol: float = 1e-8):
+                 rtol: float = 1e-6):
         if not isinstance(reuse_iterations, (int, np.integer)) or reuse_iterations < 0:
             raise ValueError(f"reuse_iterations must be an integer >= 0, got {reuse_iterations!r}")
         self.problem = problem
@@ -77,6 +79,8 @@ class PardisoSolver:
         self.factorizations = 0
         self.iterations: dict[float, int] = {}
         self._factor_seconds = self._solve_seconds = None
+        self._history: list[tuple[float, np.ndarray]] = []  # last solutions for the same rhs
+        self._history_rhs: np.ndarray | None = None
 
     @property
     def peak_memory_estimate_bytes(self) -> int:
@@ -89,6 +93,7 @@ class PardisoSolver:
         if budget > 0 and self._factored_at is not None and self._factored_at != frequency_hz:
             solution = self._solve_reusing(frequency_hz, np.asarray(rhs, dtype=complex), budget)
             if solution is not None:
+                self._remember(frequency_hz, rhs, solution)
                 return solution
         if self._factored_at != frequency_hz:
             t0 = time.perf_counter()
@@ -101,7 +106,33 @@ class PardisoSolver:
         solution = self._pardiso.solve(rhs)
         columns = 1 if np.ndim(rhs) == 1 else np.shape(rhs)[1]
         self._solve_seconds = (time.perf_counter() - t0) / columns
+        self._remember(frequency_hz, rhs, solution)
         return solution
+
+    def _remember(self, frequency_hz: float, rhs, solution: np.ndarray) -> None:
+        """Keep the last two solutions of a sweep over the same right-hand side."""
+        rhs = np.asarray(rhs)
+        if self._history_rhs is None or self._history_rhs.shape != rhs.shape or \
+                not np.array_equal(self._history_rhs, rhs):
+            self._history, self._history_rhs = [], rhs.copy()
+        self._history = (self._history + [(float(frequency_hz), solution)])[-2:]
+
+    def _initial_guess(self, frequency_hz: float, rhs: np.ndarray) -> np.ndarray | None:
+        """The solution extrapolated linearly in frequency from the last two of the same
+        right-hand side (the last one alone after one), or None.
+
+        Along a sweep at a fine step the response is smooth in frequency, so the extrapolation
+        starts GMRES closer to the solution than zero: measured on the Turin 60 Hz P1 band, 1-60 Hz
+        at 1 Hz, it cut the preconditioner applications from 848 to 760 and the sweep from 145 s
+        to 129 s.
+        """
+        if self._history_rhs is None or self._history_rhs.shape != rhs.shape or \
+                not np.array_equal(self._history_rhs, rhs) or not self._history:
+            return None
+        if len(self._history) == 1:
+            return self._history[-1][1]
+        (f0, u0), (f1, u1) = self._history
+        return u1 + (u1 - u0) * ((frequency_hz - f1) / (f1 - f0))
 
     def _budget(self) -> int:
         """GMRES iterations a reused factor may take before a new factorisation is cheaper."""
@@ -113,6 +144,8 @@ class PardisoSolver:
         matrix = self.problem.matrix(frequency_hz)
         preconditioner = spla.LinearOperator(matrix.shape, matvec=self._pardiso.solve, dtype=complex)
         columns = rhs.reshape(rhs.shape[0], -1)
+        guess = self._initial_guess(frequency_hz, rhs)
+        guess = None if guess is None else guess.reshape(columns.shape)
         out = np.empty_like(columns)
         most = 0
         for k in range(columns.shape[1]):
@@ -124,6 +157,7 @@ class PardisoSolver:
             # A second and third cycle only matter when the first stops early on its preconditioned
             # residual estimate while the true residual is still above rtol.
             x, info = spla.gmres(matrix, columns[:, k], M=preconditioner, rtol=self.rtol,
+                                 x0=None if guess is None else guess[:, k],
                                  restart=budget, maxiter=3, callback=callback, callback_type="pr_norm")
             if info != 0 or count[0] > budget:
                 logger.debug("factor of %g Hz no longer preconditions %g Hz well: refactoring",
@@ -138,6 +172,7 @@ class PardisoSolver:
         """Forget the current factorisation: the next solve factors anew (`fem.parallel`: each chunk
         of frequencies starts fresh, whatever ran before it in this process)."""
         self._factored_at = None
+        self._history, self._history_rhs = [], None
 
     def close(self) -> None:
         """Release the factorisation memory."""

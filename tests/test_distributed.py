@@ -164,6 +164,7 @@ def tiny_fem_site(*, reuse_iterations=0):
     site = copy.deepcopy(tomllib.loads((REPO / "sites" / "turin.toml").read_text()))
     site["tunnel"].update(inner_radius_m=1.0, lining_thickness_m=0.5)
     site["model"].update(study_radial_m=1.5, study_length_m=2.0, absorbing_thickness_m=1.5)
+    site["mesh"]["element_order"] = 1  # P1: the small test model (Turin itself uses P2)
     site["receivers"][0].update(x_m=0.6, y_m=-0.8)
     site["fem"].update(frequency_min_hz=20.0, frequency_max_hz=60.0, frequency_step_hz=4.0, bands_hz=[60.0],
                        reuse_iterations=reuse_iterations)

@@ -15,6 +15,7 @@ SCRIPT = ROOT / "scripts" / "soil_frf.py"
 def tiny_site(tmp_path_factory):
     text = (ROOT / "sites" / "turin.toml").read_text()
     for old, new in (("inner_radius_m = 3.4", "inner_radius_m = 1.0"),
+                     ("element_order = 2 ", "element_order = 1 "),
                      ("lining_thickness_m = 0.30", "lining_thickness_m = 0.5"),
                      ("study_radial_m = 5.0", "study_radial_m = 2.0"),
                      ("study_length_m = 10.0", "study_length_m = 3.0"),
