@@ -109,11 +109,15 @@ class PardisoSolver:
         self._remember(frequency_hz, rhs, solution)
         return solution
 
+    def _same_rhs(self, rhs: np.ndarray) -> bool:
+        """Whether ``rhs`` is the right-hand side of the remembered solutions."""
+        return self._history_rhs is not None and self._history_rhs.shape == rhs.shape and \
+            np.array_equal(self._history_rhs, rhs)
+
     def _remember(self, frequency_hz: float, rhs, solution: np.ndarray) -> None:
         """Keep the last two solutions of a sweep over the same right-hand side."""
         rhs = np.asarray(rhs)
-        if self._history_rhs is None or self._history_rhs.shape != rhs.shape or \
-                not np.array_equal(self._history_rhs, rhs):
+        if not self._same_rhs(rhs):
             self._history, self._history_rhs = [], rhs.copy()
         self._history = (self._history + [(float(frequency_hz), solution)])[-2:]
 
@@ -126,8 +130,7 @@ class PardisoSolver:
         at 1 Hz, it cut the preconditioner applications from 848 to 760 and the sweep from 145 s
         to 129 s.
         """
-        if self._history_rhs is None or self._history_rhs.shape != rhs.shape or \
-                not np.array_equal(self._history_rhs, rhs) or not self._history:
+        if not self._history or not self._same_rhs(rhs):
             return None
         if len(self._history) == 1:
             return self._history[-1][1]

@@ -5,8 +5,9 @@ so an isotropic mesh that puts ``n_t`` elements through its thickness everywhere
 the model's unknowns on it: 336k of the 767k tetrahedra of the Turin 60 Hz mesh, the same count
 at 10 Hz. A structured mesh decouples the two directions:
 
-* **through the thickness** ``n_r = max(n_t, ceil(t / s))`` equal layers, ``s`` the in-plane
-  spacing of the study lining (at least ``n_t``, and never coarser than in the plane);
+* **through the thickness** ``n_r = max(ceil(n_t / p), ceil(t / s))`` equal layers, ``s`` the
+  in-plane spacing of the study lining: at least ``n_t`` node spacings (``p`` the element order),
+  and never coarser than in the plane;
 * **in the plane** (along the axis and around the circumference) one uniform spacing: the
   soil's target, limited by the lining's own bending wavelength (:func:`bending_wavelength_m`, via
   the rule's ``lining_bound_m``) and by its curvature (:func:`mesh.sizing.arc_spacing_m`), the
@@ -36,8 +37,8 @@ from .geometry import Layout
 from .params import Material
 from .sizing import SizeRule, arc_spacing_m
 
-__all__ = ["LiningGrid", "lining_grid", "near_cell_extent", "bending_wavelength_m",
-           "constrain_lining"]
+__all__ = ["LiningGrid", "lining_grid", "lining_spacing_m", "near_cell_extent",
+           "bending_wavelength_m", "constrain_lining"]
 
 
 def bending_wavelength_m(material: Material, thickness_m: float, frequency_hz: float) -> float:
@@ -77,7 +78,6 @@ class LiningGrid:
     z: tuple[Segment, ...]
     radial_count: int
     study_length_m: float
-
     near_angle_rad: float
     near_length_m: float
 
@@ -105,6 +105,14 @@ def _segments(breaks: list[float], spacing: float, scale: float = 1.0) -> tuple[
                  for a, b in zip(breaks[:-1], breaks[1:]))
 
 
+def lining_spacing_m(layout: Layout, rule: SizeRule) -> float:
+    """In-plane spacing of the structured blocks, m: the rule's, and at most the curvature's arc
+    spacing (:func:`mesh.sizing.arc_spacing_m`), the same along the axis and around it so that
+    the surface triangles the soil is meshed against are not elongated (flat soil tetrahedra
+    otherwise)."""
+    return min(rule.lining_target_m, arc_spacing_m(layout.lining_outer_radius_m))
+
+
 def near_cell_extent(layout: Layout, rule: SizeRule) -> tuple[float, float]:
     """``(polar angle, axial position)`` where the lining's near cell ends.
 
@@ -115,7 +123,7 @@ def near_cell_extent(layout: Layout, rule: SizeRule) -> tuple[float, float]:
     lining surface (and slivers in the soil against them) all along the tunnel. Unstructured, it
     may span soil interfaces; it stops at the crown and at the study length.
     """
-    s_t = min(rule.lining_target_m, arc_spacing_m(layout.lining_outer_radius_m))
+    s_t = lining_spacing_m(layout, rule)
     s_f = min(rule.footprint_target_m, s_t)
     s_n = min(rule.near_lining_target_m, s_t)
     g = rule.growth_rate
@@ -142,17 +150,14 @@ def _interface_angles(layout: Layout) -> list[float]:
 def lining_grid(layout: Layout, rule: SizeRule) -> LiningGrid:
     """The block grid for ``layout`` meshed by ``rule`` (tunnel layouts only).
 
-    In-plane spacing ``min(rule.lining_target_m, arc spacing)``; ``max(t /
-    lining_thickness_bound_m, t / spacing)`` elements through the thickness (rounded up).
+    In-plane spacing :func:`lining_spacing_m`; ``max(t / lining_thickness_bound_m, t / spacing)``
+    elements through the thickness (rounded up).
     """
     if not layout.has_tunnel:
         raise ValueError("lining_grid needs a tunnel layout (layout.has_tunnel is False)")
     t = layout.lining_outer_radius_m - layout.inner_radius_m
     ro = layout.lining_outer_radius_m
-    # In-plane spacing: the rule's, and at most the curvature's arc spacing
-    # (mesh.sizing.arc_spacing_m), the same along the axis and around it so that the surface
-    # triangles the soil is meshed against are not elongated (flat soil tetrahedra otherwise).
-    s_t = min(rule.lining_target_m, arc_spacing_m(ro))
+    s_t = lining_spacing_m(layout, rule)
     ls, la = layout.study_length_m, layout.outer_length_m
     theta_near, z_near = near_cell_extent(layout, rule)
     # Around: radial cuts where layer interfaces meet the outer lining surface, so that each

@@ -18,8 +18,8 @@ measures the edges against the bound itself.
 Other limits, each a bound in the same sense: in the plane of the lining (along the axis and
 around it) ``d <= p min(Vs_min, ...) / (n f_max)`` and ``d <= p lambda_b / n`` with ``lambda_b``
 the lining's bending wavelength at ``f_max`` (:func:`mesh.lining.bending_wavelength_m`); through
-its thickness the structured lining (:mod:`mesh.lining`) has at least
-``lining_elements_through_thickness`` layers; the quarter pad footprint at least
+its thickness the lining (:mod:`mesh.lining`) has at least ``lining_elements_through_thickness``
+node spacings (elements in P1); the quarter pad footprint at least
 ``footprint_elements`` along each half-side. Away from the footprint the size grows linearly with
 distance at slope ``growth_rate`` (each element about that fraction larger than its neighbour),
 up to the local limit. In the absorbing zone the size grows from the
