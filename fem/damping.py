@@ -181,11 +181,19 @@ class DampingModel:
     def operator_coefficients(self, frequency_hz: float) -> tuple[complex, complex]:
         """Coefficients ``(c_K, c_M)`` of ``K_xi`` and ``M_xi`` in the operator at one frequency."""
         f = check_positive("frequency_hz", frequency_hz, unit="Hz")
+        (k0, k1), (m0, m1) = self.operator_polynomial()
         omega = 2 * np.pi * f
+        return k0 + k1 * omega, m0 + m1 * omega
+
+    def operator_polynomial(self) -> tuple[tuple[complex, complex], tuple[complex, complex]]:
+        """``c_K = k0 + k1 omega`` and ``c_M = m0 + m1 omega`` as ``((k0, k1), (m0, m1))``, omega in rad/s.
+
+        Both damping models make the operator a quadratic polynomial in omega (`fem.reduced`).
+        """
         if self.kind == "hysteretic":
-            return 2j, 0j
+            return (2j, 0j), (0j, 0j)
         unit = self.unit_rayleigh
-        return 1j * omega * unit.stiffness_coefficient_s, 1j * omega * unit.mass_coefficient_1_s
+        return (0j, 1j * unit.stiffness_coefficient_s), (0j, 1j * unit.mass_coefficient_1_s)
 
     def realised_ratio(self, target_ratio: float, frequency_hz) -> np.ndarray:
         """Damping ratio this model really gives, per frequency, for a material's target ratio."""

@@ -144,6 +144,13 @@ class HarmonicProblem:
         data = self.coefficients(frequency_hz, mass_shift=mass_shift) @ self._data
         return sp.csr_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
 
+    def polynomial(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+        """``(A0, A1, A2)`` with ``A(omega) = A0 + omega A1 + omega**2 A2`` (omega in rad/s), full CSR."""
+        (k0, k1), (m0, m1) = self.damping.operator_polynomial()
+        weights = np.array([[1.0, k0, m0, 0.0], [0.0, k1, m1, 0.0], [0.0, 0.0, 0.0, -1.0]], dtype=complex)
+        return tuple(sp.csr_matrix((w @ self._data, self._indices, self._indptr), shape=(self.size, self.size))
+                     for w in weights)
+
     def upper_pattern(self) -> sp.csr_matrix:
         """Upper triangle pattern (CSR, sorted, diagonal first in each row)."""
         ones = np.ones(self._upper_indices.size)

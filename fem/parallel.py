@@ -11,10 +11,12 @@ sweep is run:
   each worker the first time one of its tasks needs them and kept in that process (`_ModelCache`)
   for the band's later chunks: they never travel, and are built once per worker, not once per
   frequency;
-* **a fresh start of the solver**: each chunk begins with a new factorisation (PARDISO's
-  factorisation reuse, ``[fem] reuse_iterations``, works within a chunk), so a chunk gives the
-  same numbers whichever worker solves it and whatever ran before it -- serial and distributed
-  runs, and a run resumed after a kill, agree to round-off;
+* **a fresh start of the solver**: each chunk begins with a new factorisation (the reduced sweep
+  of `fem.reduced`, ``[fem] sweep = "reduced"``, builds its basis from the chunk's frequencies
+  only; PARDISO's factorisation reuse of the per-frequency sweep, ``[fem] reuse_iterations``,
+  works within a chunk), so a chunk gives the same numbers whichever worker solves it and
+  whatever ran before it -- serial and distributed runs, and a run resumed after a kill, agree
+  to round-off;
 * **the unit of resumption**: the client writes each frequency of a finished chunk at once
   (``f_<hz>.npz``, atomically, with the SHA-256 of its arrays inside: `save_frequency`);
   `load_frequency` verifies it, and a damaged file is reported, deleted and solved again. A chunk
@@ -45,15 +47,20 @@ from mesh.atomic import array_digest, atomic_path
 from .damping import DampingModel
 from .memory import check_memory, dofs_from_nodes, solve_memory_bytes
 from .memory import memory_limit_bytes as default_memory_limit
+from .reduced import DEFAULT_TOLERANCE, ReducedSweep
+
+SWEEPS = ("reduced", "per_frequency")
 
 __all__ = ["BandJob", "DEFAULT_CHUNK_FREQUENCIES", "plan_chunks", "solve_chunk", "run_chunks", "release_model",
            "checkpoint_path", "save_frequency", "load_frequency"]
 
 logger = logging.getLogger(__name__)
 
-#: Frequencies per chunk: small enough that two workers share a 60-frequency band evenly and a
-#: kill loses little, large enough that factorisation reuse has frequencies to work on.
-DEFAULT_CHUNK_FREQUENCIES = 6
+#: Frequencies per chunk, per ``[fem] sweep``. Per frequency: small enough that two workers share a
+#: 60-frequency band evenly and a kill loses little, large enough for factorisation reuse. Reduced:
+#: a chunk's factorisations serve all its frequencies, so chunks are long (Turin 1-60 Hz, P1: 2
+#: factorisations and 13.5 s as one chunk, 5 and 29 s as two of 30).
+DEFAULT_CHUNK_FREQUENCIES = {"reduced": 60, "per_frequency": 6}
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +76,7 @@ class BandJob:
     damping : DampingModel
     solver, precision : str
     reuse_iterations : int
+        Per-frequency sweep only (`fem.solvers.PardisoSolver`).
     distance_m : ndarray
         FRF distances, m.
     footprint_length_m, footprint_width_m : float
@@ -76,6 +84,10 @@ class BandJob:
     memory_limit_bytes : float or None
         Limit of the memory guard; default: the worker's Dask memory limit, else
         `fem.memory.memory_limit_bytes`.
+    sweep : {"reduced", "per_frequency"}
+        How a chunk is solved (``[fem] sweep``): `fem.reduced.ReducedSweep`, or one solve per frequency.
+    reduced_tolerance : float
+        The reduced sweep's largest relative residual.
     """
 
     key: str
@@ -90,14 +102,18 @@ class BandJob:
     footprint_width_m: float
     receiver_xy_m: np.ndarray
     memory_limit_bytes: float | None = None
+    sweep: str = "reduced"
+    reduced_tolerance: float = DEFAULT_TOLERANCE
 
 
-def plan_chunks(frequencies_hz: np.ndarray, size: int = DEFAULT_CHUNK_FREQUENCIES) -> list[np.ndarray]:
-    """Contiguous chunks of at most ``size`` frequencies, in order."""
+def plan_chunks(frequencies_hz: np.ndarray, size: int = DEFAULT_CHUNK_FREQUENCIES["per_frequency"]) -> list[np.ndarray]:
+    """Contiguous chunks of at most ``size`` frequencies, in order, as equal in size as they can be."""
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
         raise ValueError(f"chunk size must be an integer >= 1 frequency, got {size!r}")
     frequencies = np.asarray(frequencies_hz, dtype=float)
-    return [frequencies[i:i + size] for i in range(0, frequencies.size, size)]
+    if frequencies.size == 0:
+        return []
+    return np.array_split(frequencies, -(-frequencies.size // size))
 
 
 class _ModelCache:
@@ -147,7 +163,8 @@ def _build_model(job: BandJob, mesh):
                  change="lower fem.bands_hz / fem.frequency_max_hz or mesh.elements_per_wavelength, use "
                         "fem.precision = \"single\", or give each worker more memory")
     model = HarmonicModel.from_mesh(mesh, order=job.order, damping=job.damping, solver=job.solver,
-                                    precision=job.precision, reuse_iterations=job.reuse_iterations)
+                                    precision=job.precision,
+                                    reuse_iterations=job.reuse_iterations if job.sweep == "per_frequency" else 0)
     load = footprint_load(mesh.skfem, model.element, model.dofs, mesh.boundaries["footprint"])
     observe = sp.vstack([
         invert_operator(mesh.skfem, model.element, model.dofs, mesh.boundaries["tunnel_inner"], job.distance_m,
@@ -167,8 +184,11 @@ def solve_chunk(job: BandJob, mesh, frequencies_hz: np.ndarray) -> dict:
         ``solver`` (name), ``factorizations`` (in this chunk), ``dofs``; ``build_s`` (time spent
         building the band's model for this chunk: 0 when the worker had it) and ``solve_s``;
         ``cpu_s`` and ``wall_s`` of the whole call (CPU time over wall time: the share of a core the
-        task had).
+        task had); ``reduced``: the reduced sweep's ``basis_size``, ``expansion_hz`` (the
+        frequencies factored) and ``largest_residual`` (empty for the per-frequency sweep).
     """
+    if job.sweep not in SWEEPS:
+        raise ValueError(f"BandJob.sweep must be one of {SWEEPS}, got {job.sweep!r}")
     built = _ModelCache.key != job.key
     cpu0 = time.process_time()
     t0 = time.perf_counter()
@@ -182,11 +202,22 @@ def solve_chunk(job: BandJob, mesh, frequencies_hz: np.ndarray) -> dict:
     frequencies = np.asarray(frequencies_hz, dtype=float)
     invert = np.empty((frequencies.size, nd), dtype=complex)
     receiver = np.empty((frequencies.size, nr, nd), dtype=complex)
-    for k, f in enumerate(frequencies):
-        values = observe @ model.solve(float(f), load)
-        invert[k], receiver[k] = values[:nd], values[nd:].reshape(nr, nd)
+    reduced = {}
+    if job.sweep == "reduced":
+        problem = model.problem
+        result = ReducedSweep(problem, model.solver, tolerance=job.reduced_tolerance).sweep(
+            frequencies, problem.restrict(load))
+        values = result.observe(observe[:, problem.free])
+        invert[:], receiver[:] = values[:, :nd], values[:, nd:].reshape(-1, nr, nd)
+        reduced = {"basis_size": result.basis.shape[1], "expansion_hz": result.expansion_hz,
+                   "largest_residual": float(result.residual.max())}
+    else:
+        for k, f in enumerate(frequencies):
+            values = observe @ model.solve(float(f), load)
+            invert[k], receiver[k] = values[:nd], values[nd:].reshape(nr, nd)
     return {"frequency_hz": frequencies, "invert": invert, "receiver": receiver, "solver": model.solver.name,
             "factorizations": getattr(model.solver, "factorizations", 0) - before, "dofs": model.problem.size,
+            "reduced": reduced,
             "build_s": t1 - t0 if built else 0.0, "solve_s": time.perf_counter() - t1,
             "cpu_s": time.process_time() - cpu0, "wall_s": time.perf_counter() - t0}
 

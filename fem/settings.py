@@ -6,7 +6,10 @@ the cross-section model of `fem.fem25d`; `fem.soil_model`), ``damping`` ("raylei
 ``frequency_step_hz``, ``bands_hz`` (upper edges of the bands, each meshed for its own f_max),
 and, with defaults, ``absorbing_damping_ratio``, ``absorbing_profile_power``,
 ``distance_step_m`` (spacing of the FRF distance grid), ``precision`` ("double" | "single",
-for PARDISO), ``reuse_iterations`` (PARDISO factorisation reused across frequencies while GMRES
+for PARDISO), ``sweep`` ("reduced": a few factorisations and a reduced basis for all the
+frequencies of a chunk, `fem.reduced`; "per_frequency": one solve per frequency),
+``reduced_tolerance`` (the reduced sweep's largest relative residual), ``reuse_iterations``
+(per-frequency sweep only: PARDISO factorisation reused across frequencies while GMRES
 converges within this many iterations; 0 = factor at every frequency).
 """
 
@@ -18,6 +21,7 @@ import numpy as np
 
 from ._validation import check_choice, check_positive, check_range
 from .damping import DAMPING_KINDS, DampingModel
+from .parallel import SWEEPS
 from .solvers import SOLVERS
 
 __all__ = ["FemSettings"]
@@ -46,9 +50,15 @@ class FemSettings:
         Spacing of the longitudinal distances at which the FRFs are reported, m.
     precision : {"double", "single"}, default: "double"
         PARDISO factorisation precision.
+    sweep : {"reduced", "per_frequency"}, default: "reduced"
+        How a chunk of frequencies is solved: "reduced", from a few factorisations by the
+        multi-point Krylov reduced basis of `fem.reduced` (FRFs within 1e-6 of direct solves,
+        about 6x faster on the Turin 60 Hz band); "per_frequency", one solve per frequency.
+    reduced_tolerance : float, default: 1e-6
+        Reduced sweep: the largest relative residual ``|A u - f| / |f|`` accepted at any frequency.
     reuse_iterations : int, default: 30
-        PARDISO: reuse a factorisation at the next frequencies while GMRES preconditioned by it
-        converges within this many iterations (0: factor at every frequency).
+        Per-frequency sweep, PARDISO: reuse a factorisation at the next frequencies while GMRES
+        preconditioned by it converges within this many iterations (0: factor at every frequency).
     """
 
     model: str = "fem3d"
@@ -63,6 +73,8 @@ class FemSettings:
     absorbing_profile_power: float = 2.0
     distance_step_m: float = 0.1
     precision: str = "double"
+    sweep: str = "reduced"
+    reduced_tolerance: float = 1e-6
     reuse_iterations: int = 30
 
     def __post_init__(self):
@@ -70,6 +82,8 @@ class FemSettings:
         check_choice("fem.damping", self.damping, DAMPING_KINDS)
         check_choice("fem.solver", self.solver, SOLVERS)
         check_choice("fem.precision", self.precision, ("double", "single"))
+        check_choice("fem.sweep", self.sweep, SWEEPS)
+        check_range("fem.reduced_tolerance", self.reduced_tolerance, low=1e-12, high=1e-2)
         f_min = check_positive("fem.frequency_min_hz", self.frequency_min_hz, unit="Hz")
         f_max = check_positive("fem.frequency_max_hz", self.frequency_max_hz, unit="Hz")
         check_positive("fem.frequency_step_hz", self.frequency_step_hz, unit="Hz")

@@ -190,19 +190,30 @@ class SuperLUSolver:
 
     def __init__(self, problem: HarmonicProblem):
         self.problem = problem
+        self.factorizations = 0
+        self._lu, self._factored_at = None, None
 
     def solve(self, frequency_hz: float, rhs: np.ndarray) -> np.ndarray:
-        """Solve ``A(omega) u = rhs`` on the free dofs."""
-        matrix = self.problem.matrix(frequency_hz).tocsc()
-        try:
-            lu = spla.splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
-                           options={"SymmetricMode": True})
-        except RuntimeError as exc:
-            raise SolverError(f"SuperLU failed at {frequency_hz} Hz: {exc}") from exc
-        return lu.solve(np.asarray(rhs, dtype=complex))
+        """Solve ``A(omega) u = rhs`` on the free dofs; the factorisation of the last frequency is kept."""
+        if self._factored_at != frequency_hz:
+            matrix = self.problem.matrix(frequency_hz).tocsc()
+            self._lu = None
+            try:
+                self._lu = spla.splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+                                     options={"SymmetricMode": True})
+            except RuntimeError as exc:
+                raise SolverError(f"SuperLU failed at {frequency_hz} Hz: {exc}") from exc
+            self._factored_at = float(frequency_hz)
+            self.factorizations += 1
+        return self._lu.solve(np.asarray(rhs, dtype=complex))
+
+    def restart(self) -> None:
+        """Drop the factorisation (see `PardisoSolver.restart`)."""
+        self._lu, self._factored_at = None, None
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Release the factorisation."""
+        self.restart()
 
 
 class AmgSolver:

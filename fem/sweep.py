@@ -2,8 +2,10 @@
 
 The sweep runs band by band (site file ``[fem] bands_hz``): each band gets its own mesh, sized
 for the band's upper edge by the rule ``d <= Vs / (n f_max)``, so the many low frequencies are
-solved on small meshes. Per band: assemble once, analyse the pattern once, then per frequency
-one factorisation and one solve; the FRFs are rows of a fixed observation matrix (`fem.frf`).
+solved on small meshes. Per band: assemble once, analyse the pattern once, then per chunk of
+frequencies a reduced sweep (`fem.reduced`: two to four factorisations and a few dozen solves
+stand for 30 frequencies; ``[fem] sweep = "per_frequency"`` factors and solves at each one); the
+FRFs are rows of a fixed observation matrix (`fem.frf`).
 
 **Chunks and Dask.** A band's frequencies are cut into contiguous chunks (`fem.parallel`), each
 one task: in order in this process, or, given a Dask ``client``, on the cluster's workers, the
@@ -41,7 +43,7 @@ __all__ = ["MODEL_VERSION", "compute_soil_frf", "request_key"]
 logger = logging.getLogger(__name__)
 
 #: Version of the numerical method; part of the cache key.
-MODEL_VERSION = "fem3d-1"
+MODEL_VERSION = "fem3d-2"
 DEFAULT_CACHE_DIR = Path("results") / "cache" / "frf"
 
 
@@ -60,7 +62,7 @@ def request_key(site: dict) -> str:
 def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE_DIR,
                      mesh_cache_dir: str | Path | None = None, progress: bool = True,
                      frequencies_hz: np.ndarray | None = None, client=None,
-                     chunk_frequencies: int = DEFAULT_CHUNK_FREQUENCIES, memory_limit_bytes: float | None = None):
+                     chunk_frequencies: int | None = None, memory_limit_bytes: float | None = None):
     """Soil and tunnel FRFs of a site, by the 3D FEM sweep.
 
     Parameters
@@ -78,9 +80,11 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
     client : distributed.Client, optional
         Solve the chunks as Dask tasks on this client's cluster (`coupling.distributed.dask_client`);
         default: in this process.
-    chunk_frequencies : int, default: 6
-        Frequencies per chunk (`fem.parallel.plan_chunks`); part of what the numbers depend on when
-        ``[fem] reuse_iterations > 0``, so keep it when resuming.
+    chunk_frequencies : int, optional
+        Frequencies per chunk at most (`fem.parallel.plan_chunks`); default 60 for ``[fem] sweep =
+        "reduced"``, 6 for "per_frequency" (`fem.parallel.DEFAULT_CHUNK_FREQUENCIES`). Part of what
+        the numbers depend on (to round-off of the reduced sweep's tolerance), so keep it when
+        resuming.
     memory_limit_bytes : float, optional
         Limit of the memory guard (default: the Dask worker's memory limit, else
         `fem.memory.memory_limit_bytes`).
@@ -93,6 +97,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
     from coupling.soil_frf import CorruptFileError, SoilFRF
 
     settings = FemSettings.from_site(site)
+    if chunk_frequencies is None:
+        chunk_frequencies = DEFAULT_CHUNK_FREQUENCIES[settings.sweep]
     domain = mesh_pkg.TunnelDomain.from_site(site)
     mesh_settings = mesh_pkg.MeshSettings.from_site(site)
     receivers = mesh_pkg.receivers_from_site(site)
@@ -142,12 +148,14 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                       damping=damping, solver=settings.solver, precision=settings.precision,
                       reuse_iterations=settings.reuse_iterations, distance_m=distance,
                       footprint_length_m=domain.footprint.length_m, footprint_width_m=domain.footprint.width_m,
-                      receiver_xy_m=receiver_xy, memory_limit_bytes=memory_limit_bytes)
+                      receiver_xy_m=receiver_xy, memory_limit_bytes=memory_limit_bytes, sweep=settings.sweep,
+                      reduced_tolerance=settings.reduced_tolerance)
         missing = sum(float(f) not in results for chunk in todo for f in chunk)
         bar = tqdm(total=missing, desc=f"band <= {edge:g} Hz", unit="freq", disable=not progress)
         factorizations = 0
         timing = timings[f"{edge:g} Hz"] = {"build_s": [], "solve_s": 0.0, "cpu_s": 0.0, "wall_s": 0.0,
-                                         "chunks": len(todo), "dofs": 0}
+                                         "chunks": len(todo), "dofs": 0, "expansion_hz": [],
+                                         "largest_residual": 0.0}
         for result in run_chunks(job, tm, todo, client=client):
             for f, invert, receiver in zip(result["frequency_hz"], result["invert"], result["receiver"]):
                 if float(f) not in results:  # a frequency stored before keeps its file
@@ -161,10 +169,13 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                 timing[name] += result[name]
             if result["build_s"] > 0:  # this task built the band's model on its worker
                 timing["build_s"].append(result["build_s"])
+            if result["reduced"]:
+                timing["expansion_hz"] += result["reduced"]["expansion_hz"]
+                timing["largest_residual"] = max(timing["largest_residual"], result["reduced"]["largest_residual"])
         bar.close()
         provenance["mesh"].append(f"{edge:g} Hz: {tm.skfem.nelements} tets, {timing['dofs']} dofs, "
                                   f"{factorizations} factorisations for {sum(c.size for c in todo)} frequencies "
-                                  f"in {len(todo)} chunks")
+                                  f"in {len(todo)} chunks, {settings.sweep} sweep")
 
     invert = np.stack([results[float(f)][0] for f in frequencies])
     receiver = np.stack([results[float(f)][1] for f in frequencies])

@@ -52,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--frequency-step-hz", type=float, default=1.0, help="frequency step, Hz (default 1)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts (default 1 2)")
     parser.add_argument("--chunk-frequencies", type=int, default=None,
-                        help="frequencies per task (default: fem.parallel.DEFAULT_CHUNK_FREQUENCIES)")
+                        help="frequencies per task (default: fem.parallel.DEFAULT_CHUNK_FREQUENCIES of the site's [fem] sweep)")
     parser.add_argument("--mesh-cache-dir", type=Path, default=REPO / "results" / "cache" / "mesh",
                         help="mesh cache (default results/cache/mesh)")
     parser.add_argument("--out", type=Path, default=REPO / "results" / "bench_dask.csv", help="CSV written")
@@ -75,7 +75,6 @@ def main(argv: list[str] | None = None) -> int:
     import mesh
     from coupling.coupled import SoilRangeWarning
     from coupling.distributed import dask_client
-    from fem import parallel
     from fem.site_check import check_site
     from fem.sweep import compute_soil_frf
 
@@ -93,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                     cache_dir=args.mesh_cache_dir)
     print(f"mesh: {tm.skfem.nvertices:,} nodes, {tm.skfem.nelements:,} tetrahedra "
           f"({time.perf_counter() - t0:.1f} s, not timed below)", flush=True)
-    chunk = args.chunk_frequencies or parallel.DEFAULT_CHUNK_FREQUENCIES
+    chunk = args.chunk_frequencies  # None: the default of the site's [fem] sweep
     rows, reference = [], None
     for workers in args.workers:
         with dask_client(workers=workers) as client:

@@ -155,10 +155,11 @@ def test_existing_scheduler_by_address_and_by_file(tmp_path):
 
 # ------------------------------------------------------------------------------ FEM sweeps on Dask
 
-def tiny_fem_site(*, reuse_iterations=0):
+def tiny_fem_site(*, sweep="reduced", reuse_iterations=0):
     """Turin's file on a small tunnel (1 m radius, 1.5 m study area, 2 m long): one band, 20-60 Hz.
 
-    Without factorisation reuse by default: whether PARDISO reuses a factor depends on measured
+    The reduced sweep by default (deterministic within a chunk). The per-frequency sweep runs
+    without factorisation reuse unless asked: whether PARDISO reuses a factor depends on measured
     times (`fem.solvers.PardisoSolver`), so with reuse two runs agree to the GMRES tolerance only.
     """
     site = copy.deepcopy(tomllib.loads((REPO / "sites" / "turin.toml").read_text()))
@@ -167,7 +168,7 @@ def tiny_fem_site(*, reuse_iterations=0):
     site["mesh"]["element_order"] = 1  # P1: the small test model (Turin itself uses P2)
     site["receivers"][0].update(x_m=0.6, y_m=-0.8)
     site["fem"].update(frequency_min_hz=20.0, frequency_max_hz=60.0, frequency_step_hz=4.0, bands_hz=[60.0],
-                       reuse_iterations=reuse_iterations)
+                       sweep=sweep, reuse_iterations=reuse_iterations)
     return site
 
 
@@ -305,7 +306,7 @@ def test_with_factorisation_reuse_dask_and_serial_agree_to_the_gmres_tolerance(c
     from fem.sweep import compute_soil_frf
 
     _, _, mesh_cache = fem_serial
-    site = tiny_fem_site(reuse_iterations=30)
+    site = tiny_fem_site(sweep="per_frequency", reuse_iterations=30)
     runs = [compute_soil_frf(site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False, chunk_frequencies=3,
                              client=c) for c in (None, client)]
     _same_frf(*runs, tolerance=1e-7)  # GMRES stops at a relative residual of 1e-8

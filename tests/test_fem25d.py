@@ -217,7 +217,7 @@ def test_unknown_solver_is_rejected():
 
 
 def test_reduced_basis_matches_direct_solves_with_fewer_factorisations():
-    from fem.fem25d._threads import limited_threads
+    from fem._threads import limited_threads
 
     with limited_threads(1):
         _check_reduced_basis_against_direct()
@@ -244,7 +244,7 @@ def _check_reduced_basis_against_direct():
 
 
 def test_thread_limit_is_applied_and_restored():
-    from fem.fem25d._threads import _openblas_controls, limited_threads
+    from fem._threads import _openblas_controls, limited_threads
 
     controls = _openblas_controls()
     if not controls:

@@ -73,9 +73,9 @@ def test_identical_request_is_a_cache_hit_and_an_interrupted_sweep_resumes(sweep
     done = {p.name: p.stat().st_mtime_ns for p in folder.glob("f_*.npz")}
     resumed = compute_soil_frf(site, cache_dir=cache, mesh_cache_dir=mesh_cache, progress=False)
     assert {p.name: p.stat().st_mtime_ns for p in folder.glob("f_*.npz") if p.name in done} == done
-    # The resumed 60 Hz is a fresh factorisation, the original a reused one (GMRES, rtol 1e-8).
+    # The chunk that lost its 60 Hz file is solved again whole: the same reduced sweep, to round-off.
     scale = np.abs(frf.invert_m_per_n).max()
-    np.testing.assert_allclose(resumed.invert_m_per_n, frf.invert_m_per_n, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(resumed.invert_m_per_n, frf.invert_m_per_n, rtol=0, atol=1e-10 * scale)
 
 
 def test_cache_key_changes_with_the_physics_but_not_with_coupling_sections():
@@ -94,3 +94,20 @@ def test_bad_fem_section_is_rejected_before_meshing(tmp_path):
     site["fem"]["solver"] = "mumps"
     with pytest.raises(ValueError, match="fem.solver"):
         compute_soil_frf(site, cache_dir=tmp_path, progress=False)
+
+
+def test_reduced_sweep_equals_the_per_frequency_sweep_with_fewer_factorisations(sweep, tmp_path):
+    site, frf, _, mesh_cache = sweep
+    assert "reduced sweep" in frf.attrs["mesh"]
+    direct_site = tiny_site()
+    direct_site["fem"].update(sweep="per_frequency", reuse_iterations=0)
+    direct = compute_soil_frf(direct_site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False)
+    scale = np.abs(direct.invert_m_per_n).max()
+    np.testing.assert_allclose(frf.invert_m_per_n, direct.invert_m_per_n, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(frf.receiver_m_per_n, direct.receiver_m_per_n, rtol=0, atol=1e-7 * scale)
+
+    def factorisations(attrs):
+        return sum(int(part.split(" factorisations")[0].split()[-1]) for part in attrs["mesh"].split("; "))
+
+    assert factorisations(direct.attrs) == 5 and factorisations(frf.attrs) < 5
+    assert request_key(direct_site) != request_key(site)

@@ -41,7 +41,7 @@ from .operators import assemble_operators
 from .pml import PerfectlyMatchedLayer
 from .reduced import ReducedBasis
 from .settings import Fem25dSettings
-from ._threads import limited_threads
+from .._threads import limited_threads
 from .solvers import make_solver
 from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
 
@@ -285,7 +285,7 @@ def _solve_band(model: SectionModel, settings: Fem25dSettings, lower: float, upp
 
     Returns ``(invert, receivers, wavenumbers, solves, stats)`` for the band's frequencies.
     A module-level function so that Dask workers can run bands side by side; BLAS and MKL
-    threads are limited to ``settings.threads`` meanwhile (:mod:`fem.fem25d._threads`).
+    threads are limited to ``settings.threads`` meanwhile (:mod:`fem._threads`).
     """
     with limited_threads(settings.threads):
         return _solve_band_unlimited(model, settings, lower, upper, frequency, tick)

@@ -73,7 +73,7 @@ class Fem25dSettings:
         results do not depend on it.
     threads : int or None, default: 1
         BLAS and MKL threads while a band is solved (``None``: leave them alone); one is
-        fastest for these small systems (:mod:`fem.fem25d._threads`).
+        fastest for these small systems (:mod:`fem._threads`).
     max_distance_m : float, default: 40.0
         Largest longitudinal distance of the FRF dataset (m).
     distance_step_m : float, default: 0.25

@@ -1,10 +1,13 @@
-"""Thread limits for the 2.5D sweep: its dense products and sparse factorisations are small.
+"""Thread limits for small dense products beside (or instead of) threaded sparse factorisations.
 
-The section systems have 10-25k unknowns and the reduced-basis products are matrix-vector sized;
-threaded BLAS gains nothing there and, on a busy machine, loses a great deal (measured on the
-shared 2-core machine: a 40 x 8000 complex matrix-vector product took 35 ms with two OpenBLAS
-threads and 0.65 ms with one). Parallelism comes instead from solving bands side by
-side in Dask worker processes (`fem.fem25d.frf.compute_section_frf`).
+The 2.5D section systems have 10-25k unknowns and the reduced-basis products of both sweeps are
+matrix-vector sized; threaded BLAS gains nothing there and, on a busy machine, loses a great deal
+(measured on the shared 2-core machine: a 40 x 8000 complex matrix-vector product took 35 ms with
+two OpenBLAS threads and 0.65 ms with one). Worse, idle OpenBLAS threads spin for a while after
+each call and take the cores from the MKL threads of the PARDISO solves that follow: in the 3D
+reduced sweep (`fem.reduced`) limiting OpenBLAS alone to one thread took the Turin 60 Hz P1
+sweep's factorisations and solves from 12.2 s to 8.0 s. Parallelism comes instead from MKL inside
+PARDISO, and from Dask worker processes.
 
 ``threadpoolctl`` does this when it is installed; without it, the OpenBLAS libraries loaded in
 the process are found in ``/proc/self/maps`` and limited through their own
@@ -54,8 +57,8 @@ def _openblas_controls() -> list[tuple]:
 
 
 @contextlib.contextmanager
-def limited_threads(count: int | None):
-    """Run the body with at most ``count`` BLAS and MKL threads (``None``: no change)."""
+def limited_threads(count: int | None, *, mkl: bool = True):
+    """Run the body with at most ``count`` BLAS threads, and MKL threads if ``mkl`` (``None``: no change)."""
     if count is None:
         yield
         return
@@ -64,22 +67,23 @@ def limited_threads(count: int | None):
     except ImportError:
         threadpool_limits = None
     if threadpool_limits is not None:
-        with threadpool_limits(limits=count):
+        with threadpool_limits(limits=count if mkl else {"openblas": count}):
             yield
         return
     controls = _openblas_controls()
     previous = [getter() for getter, _ in controls]
     for _, setter in controls:
         setter(count)
-    mkl = None
+    library = None
     try:
-        from fem.pardiso import load_mkl_rt
+        if mkl:
+            from fem.pardiso import load_mkl_rt
 
-        mkl = load_mkl_rt()
-        mkl.MKL_Set_Num_Threads_Local.restype = ctypes.c_int
-        mkl_previous = mkl.MKL_Set_Num_Threads_Local(ctypes.c_int(count))
+            library = load_mkl_rt()
+            library.MKL_Set_Num_Threads_Local.restype = ctypes.c_int
+            mkl_previous = library.MKL_Set_Num_Threads_Local(ctypes.c_int(count))
     except Exception:  # MKL absent or without the entry point: PARDISO keeps its threads
-        mkl = None
+        library = None
     if not controls:
         logger.info("no OpenBLAS found to limit to %d thread(s); continuing unlimited", count)
     try:
@@ -87,5 +91,5 @@ def limited_threads(count: int | None):
     finally:
         for (_, setter), value in zip(controls, previous):
             setter(value)
-        if mkl is not None:
-            mkl.MKL_Set_Num_Threads_Local(ctypes.c_int(mkl_previous))
+        if library is not None:
+            library.MKL_Set_Num_Threads_Local(ctypes.c_int(mkl_previous))

@@ -1,0 +1,250 @@
+"""A frequency sweep from a few factorisations: multi-point second-order Krylov reduction.
+
+Within one mesh the operator is a quadratic polynomial in the angular frequency,
+``A(omega) = A0 + omega A1 + omega**2 A2`` (`fem.harmonic.HarmonicProblem.polynomial`), and the
+solutions ``u(omega) = A(omega)^-1 f`` of a band form a smooth curve that a few dozen vectors span
+to high accuracy. Around an expansion point ``omega_0`` the Taylor coefficients of ``u`` obey
+
+    P0 t_0 = f,   P0 t_k = -P1 t_(k-1) - P2 t_(k-2),
+    P0 = A(omega_0),  P1 = A1 + 2 omega_0 A2,  P2 = A2,
+
+so all of them cost one factorisation of ``A(omega_0)`` and one solve each. Their span is the
+second-order Krylov subspace; it is built stably as the top halves of the Arnoldi vectors of the
+linearised recursion ``[t_k; t_(k-1)] -> [t_(k+1); t_k]`` (SOAR, Bai & Su, *SIAM J. Matrix Anal.
+Appl.* 26 (2005) 640-659), since the raw Taylor vectors soon become parallel. Projected onto that
+span (Galerkin, ``V^H A(omega) V y = V^H f``) the small system reproduces ``u`` near ``omega_0`` far
+better than the Taylor series itself: it matches its moments and, being a rational function of
+``omega``, it places poles where the true response has them.
+
+**Greedy expansion points.** One point does not cover a wide band, so the points are chosen
+where the current approximation is worst (the greedy of reduced-basis methods: Hesthaven, Rozza
+& Stamm, *Certified Reduced Basis Methods for Parametrized PDEs*, Springer 2016, ch. 3): start at
+the middle frequency, evaluate the true relative residual ``|A(omega) V y - f| / |f|`` at every
+frequency of the sweep, add a point at the worst one, until every residual is below the
+tolerance. The residuals are exact (no estimate): with the images ``A_j V`` stored, all
+frequencies cost three dense products of the basis size, no sparse solve. An expansion point's
+own solution is in the span, so the loop ends after at most one point per frequency.
+
+**Tolerance.** The residual is not the error: ``e = A^-1 r``, and near a lightly damped resonance
+``A^-1`` amplifies. The default 1e-6 was calibrated on the Turin 60 Hz band (P1 and P2, Rayleigh
+and hysteretic): the FRFs then differ from a direct solve at every frequency by less than 1e-6 of
+the largest receptance (`docs/fem.md`), four orders below the discretisation error.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._threads import limited_threads
+from ._validation import check_positive
+
+__all__ = ["ReducedSweep", "SweepResult", "DEFAULT_TOLERANCE", "DEFAULT_VECTORS_PER_POINT"]
+
+logger = logging.getLogger(__name__)
+
+#: Relative residual accepted at every frequency (see the module docstring).
+DEFAULT_TOLERANCE = 1e-6
+#: Krylov vectors per expansion point: one factorisation buys this many solves.
+DEFAULT_VECTORS_PER_POINT = 40
+
+
+@dataclass
+class SweepResult:
+    """The reduced solution of a sweep.
+
+    Attributes
+    ----------
+    frequency_hz : (nf,) ndarray
+    basis : (n, m) complex ndarray
+        Orthonormal basis on the free dofs.
+    coefficients : (m, nf) complex ndarray
+        The solution at ``frequency_hz[k]`` is ``basis @ coefficients[:, k]``.
+    residual : (nf,) ndarray
+        Relative residual ``|A V y - f| / |f|`` at each frequency.
+    expansion_hz : list of float
+        The expansion points, in the order they were chosen (one factorisation each).
+    timings_s : dict
+        ``factor_solve``, ``orthogonalise``, ``residual`` (seconds).
+    """
+
+    frequency_hz: np.ndarray
+    basis: np.ndarray
+    coefficients: np.ndarray
+    residual: np.ndarray
+    expansion_hz: list
+    timings_s: dict = field(default_factory=dict)
+
+    def observe(self, rows) -> np.ndarray:
+        """``rows @ u`` at every frequency, ``(nf, nrows)``, for rows acting on the free dofs."""
+        return ((rows @ self.basis) @ self.coefficients).T
+
+
+class ReducedSweep:
+    """Solve ``A(omega) u = f`` at many frequencies of one problem from a few factorisations.
+
+    Parameters
+    ----------
+    problem : fem.harmonic.HarmonicProblem
+    solver : object with ``solve(frequency_hz, rhs)``
+        Repeated solves at one frequency must reuse its factorisation (`fem.solvers.PardisoSolver`
+        with ``reuse_iterations=0``, `fem.solvers.SuperLUSolver`); an iterative solver works too,
+        at the cost of one iterative solve per Krylov vector.
+    tolerance : float, default: `DEFAULT_TOLERANCE`
+        Largest relative residual accepted at any frequency.
+    vectors_per_point : int, default: `DEFAULT_VECTORS_PER_POINT`
+        Krylov vectors added at each expansion point.
+    """
+
+    def __init__(self, problem, solver, *, tolerance: float = DEFAULT_TOLERANCE,
+                 vectors_per_point: int = DEFAULT_VECTORS_PER_POINT):
+        check_positive("tolerance", tolerance)
+        if isinstance(vectors_per_point, bool) or not isinstance(vectors_per_point, (int, np.integer)) \
+                or vectors_per_point < 1:
+            raise ValueError(f"vectors_per_point must be an integer >= 1, got {vectors_per_point!r}")
+        self.problem, self.solver = problem, solver
+        self.tolerance, self.vectors_per_point = float(tolerance), int(vectors_per_point)
+        self._matrices = problem.polynomial()  # A0, A1, A2 (omega in rad/s)
+
+    def sweep(self, frequencies_hz, rhs: np.ndarray) -> SweepResult:
+        """The reduced solution at every frequency, each residual below the tolerance.
+
+        Parameters
+        ----------
+        frequencies_hz : (nf,) array_like
+            Frequencies, > 0 Hz.
+        rhs : (n,) ndarray
+            Load on the free dofs (one load case).
+        """
+        f = np.asarray(frequencies_hz, dtype=float).ravel()
+        if f.size == 0 or np.any(~np.isfinite(f)) or np.any(f <= 0):
+            raise ValueError(f"frequencies_hz must be a non-empty array of frequencies > 0 Hz, got {f!r}")
+        rhs = np.asarray(rhs, dtype=complex)
+        if rhs.ndim != 1 or rhs.size != self.problem.size:
+            raise ValueError(f"rhs must be one load vector on the {self.problem.size} free dofs, got shape {rhs.shape}")
+        with limited_threads(1, mkl=False):  # see fem._threads: OpenBLAS threads would slow PARDISO
+            return self._sweep(f, rhs)
+
+    def _sweep(self, f: np.ndarray, rhs: np.ndarray) -> SweepResult:
+        omega = 2 * np.pi * f
+        scale = 0.5 * np.ptp(omega) if f.size > 1 else 0.1 * omega[0]
+        basis = _Basis(rhs.size, self._matrices)
+        timings = {"factor_solve": 0.0, "orthogonalise": 0.0, "residual": 0.0}
+        expansion: list[float] = []
+        todo = f.size // 2  # start in the middle of the sweep
+        while True:
+            expansion.append(float(f[todo]))
+            self._expand(basis, f[todo], rhs, max(scale, 1e-3 * omega[todo]), timings)
+            t0 = time.perf_counter()
+            y, residual = basis.solve(omega, rhs)
+            timings["residual"] += time.perf_counter() - t0
+            worst = int(np.argmax(residual))
+            logger.debug("reduced sweep: %d points, %d vectors, worst residual %.2e at %g Hz",
+                         len(expansion), basis.size, residual[worst], f[worst])
+            if residual[worst] <= self.tolerance:
+                break
+            if float(f[worst]) in expansion:  # its own solution is in the span: only round-off is left
+                logger.warning("reduced sweep: residual %.2e at the expansion point %g Hz (tolerance %.1e); "
+                               "round-off limits it", residual[worst], f[worst], self.tolerance)
+                break
+            todo = worst
+        logger.info("reduced sweep %g-%g Hz: %d factorisations, %d vectors, largest residual %.1e",
+                    f.min(), f.max(), len(expansion), basis.size, residual.max())
+        return SweepResult(f, basis.vectors, y, residual, expansion, timings)
+
+    def _expand(self, basis: "_Basis", frequency_hz: float, rhs: np.ndarray, scale: float, timings: dict) -> None:
+        """Add the second-order Krylov vectors at ``frequency_hz`` (SOAR-like, see the module docstring).
+
+        The Taylor coefficients are scaled by ``scale**k`` (``scale`` ~ the half-width of the
+        sweep in rad/s) so that both halves of the linearised vectors have comparable norms.
+        """
+        a0, a1, a2 = self._matrices
+        w0 = 2 * np.pi * frequency_hz
+        p1, p2 = a1 + (2 * w0) * a2, a2
+        k, n = self.vectors_per_point, rhs.size
+        t0 = time.perf_counter()
+        top = self.solver.solve(float(frequency_hz), rhs)
+        timings["factor_solve"] += time.perf_counter() - t0
+        q = np.zeros((k, 2 * n), dtype=complex)  # rows: orthonormal linearised vectors [top; bottom]
+        q[0, :n] = top / np.linalg.norm(top)
+        size = 1
+        for j in range(1, k):
+            # x -> [P0^-1 (-s P1 a - s^2 P2 b); a] on the last Arnoldi vector [a; b]
+            a, b = q[j - 1, :n], q[j - 1, n:]
+            t0 = time.perf_counter()
+            new = np.concatenate([self.solver.solve(float(frequency_hz), -(scale * (p1 @ a) + scale**2 * (p2 @ b))), a])
+            timings["factor_solve"] += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            before = np.linalg.norm(new)
+            new -= _inner(q[:j], new) @ q[:j]  # classical Gram-Schmidt, repeated when it cancelled
+            norm = np.linalg.norm(new)
+            if norm < 0.7 * before:  # (Daniel, Gragg, Kaufman & Stewart 1976)
+                new -= _inner(q[:j], new) @ q[:j]
+                norm = np.linalg.norm(new)
+            timings["orthogonalise"] += time.perf_counter() - t0
+            if not np.isfinite(norm) or norm == 0.0:
+                break
+            q[j] = new / norm
+            size = j + 1
+        t0 = time.perf_counter()
+        basis.extend(q[:size, :n])
+        timings["orthogonalise"] += time.perf_counter() - t0
+
+
+def _inner(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``rows.conj() @ x`` without copying ``rows``."""
+    return (x.conj() @ rows.T).conj()
+
+
+def _adjoint_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a^H b`` without copying ``a``: ``(b^H a)^H``."""
+    return (b.conj().T @ a).conj().T
+
+
+class _Basis:
+    """An orthonormal basis ``V`` with its images ``A_j V`` and projections ``V^H A_j V``."""
+
+    def __init__(self, n: int, matrices):
+        self._matrices = matrices
+        self.vectors = np.zeros((n, 0), dtype=complex)
+        self._images = [np.zeros((n, 0), dtype=complex) for _ in matrices]
+        self._reduced = [np.zeros((0, 0), dtype=complex) for _ in matrices]
+
+    @property
+    def size(self) -> int:
+        return self.vectors.shape[1]
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Orthonormalise the rows against the basis and among themselves; append what is new."""
+        new = rows.T.copy()  # (n, k)
+        for _ in range(2):
+            new -= self.vectors @ self._project(new)
+        # rank-revealing orthonormalisation of the new block: drop directions already spanned
+        u, s, _ = np.linalg.svd(new, full_matrices=False)
+        keep = s > 1e-10 * max(s.max(initial=0.0), 1.0)
+        new = u[:, keep]
+        new -= self.vectors @ self._project(new)
+        new, _ = np.linalg.qr(new)
+        images = [a @ new for a in self._matrices]
+        old = self.vectors
+        self._reduced = [np.block([[r, self._project(im)], [_adjoint_product(new, img_old), _adjoint_product(new, im)]])
+                         for r, im, img_old in zip(self._reduced, images, self._images)]
+        self.vectors = np.hstack([old, new])
+        self._images = [np.hstack([img_old, im]) for img_old, im in zip(self._images, images)]
+
+    def _project(self, x: np.ndarray) -> np.ndarray:
+        """``V^H x`` without copying ``V``."""
+        return _adjoint_product(self.vectors, x)
+
+    def solve(self, omega: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Galerkin coefficients ``y`` (m, nf) and relative residuals (nf,) at each ``omega``."""
+        r0, r1, r2 = self._reduced
+        systems = r0[None] + omega[:, None, None] * r1[None] + (omega**2)[:, None, None] * r2[None]
+        projected = self._project(rhs)
+        y = np.linalg.solve(systems, np.broadcast_to(projected, (omega.size, projected.size))[..., None])[..., 0].T
+        w0, w1, w2 = self._images
+        residual = w0 @ y + (w1 @ y) * omega + (w2 @ y) * omega**2 - rhs[:, None]
+        return y, np.linalg.norm(residual, axis=0) / np.linalg.norm(rhs)
