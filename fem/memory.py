@@ -15,7 +15,10 @@ estimate, the limit and the settings that change them.
 * AMG-GMRES keeps the complex matrix and a smoothed-aggregation hierarchy: ``AMG_BYTES_PER_DOF``
   (2 kB per dof: about 43 nonzeros per row at 20 bytes, times the hierarchy's 1.5 and GMRES's
   restart vectors);
-* P2 (not measured): about twice the nonzeros per row of P1, so twice the per-dof costs.
+* P2 (not measured): about twice the nonzeros per row of P1, so twice the per-dof costs;
+* the reduced sweep (``[fem] sweep = "reduced"``, the default) adds its basis and temporaries,
+  `fem.reduced.memory_bytes_per_dof` (an upper bound: 8.4 kB per dof with the defaults; the Turin
+  60 Hz P1 band peaked at 1.63 GiB with it against 1.04 GiB per frequency).
 
 The memory limit is, in order: the ``memory_limit_bytes`` argument, the environment variable
 ``METROVIB_MEMORY_LIMIT_GB``, or 80 % of the memory available now (``MemAvailable``).
@@ -73,14 +76,18 @@ def pardiso_bytes(dofs: float, *, precision: str = "double", order: int = 1) -> 
 
 
 def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "double", order: int = 1,
-                       limit_bytes: float | None = None) -> tuple[str, float]:
+                       limit_bytes: float | None = None, sweep: str = "per_frequency") -> tuple[str, float]:
     """``(solver that would run, estimated peak bytes)`` of one band's solve.
 
     ``"auto"`` follows `fem.solvers.make_solver`: PARDISO if it fits within the limit, else AMG.
     SuperLU is given PARDISO's estimate (its fill with a minimum-degree ordering is no smaller).
+    ``sweep = "reduced"`` adds the reduced basis (`fem.reduced.memory_bytes_per_dof`).
     """
+    from .reduced import memory_bytes_per_dof
+
     check_choice("solver", solver, SOLVERS)
-    per_dof = BYTES_PER_DOF * (2.0 if order == 2 else 1.0)
+    check_choice("sweep", sweep, ("reduced", "per_frequency"))
+    per_dof = BYTES_PER_DOF * (2.0 if order == 2 else 1.0) + (memory_bytes_per_dof() if sweep == "reduced" else 0.0)
     base = per_dof * dofs
     direct = base + pardiso_bytes(dofs, precision=precision, order=order)
     iterative = base + AMG_BYTES_PER_DOF * (2.0 if order == 2 else 1.0) * dofs

@@ -157,11 +157,13 @@ def _build_model(job: BandJob, mesh):
     limit = job.memory_limit_bytes or _worker_memory_limit() or default_memory_limit()
     dofs = dofs_from_nodes(mesh.skfem.nvertices, order=job.order)
     solver, required = solve_memory_bytes(dofs, solver=job.solver, precision=job.precision, order=job.order,
-                                          limit_bytes=limit)
+                                          limit_bytes=limit, sweep=job.sweep)
     check_memory(f"the FEM band <= {job.f_max_hz:g} Hz ({mesh.skfem.nvertices:,} nodes, about {dofs:,} dofs, "
                  f"solver {solver})", required, limit_bytes=limit,
                  change="lower fem.bands_hz / fem.frequency_max_hz or mesh.elements_per_wavelength, use "
-                        "fem.precision = \"single\", or give each worker more memory")
+                        "fem.precision = \"single\"" + (" or fem.sweep = \"per_frequency\" (no reduced basis)"
+                                                        if job.sweep == "reduced" else "")
+                        + ", or give each worker more memory")
     model = HarmonicModel.from_mesh(mesh, order=job.order, damping=job.damping, solver=job.solver,
                                     precision=job.precision,
                                     reuse_iterations=job.reuse_iterations if job.sweep == "per_frequency" else 0)

@@ -42,14 +42,19 @@ import numpy as np
 from ._threads import limited_threads
 from ._validation import check_positive
 
-__all__ = ["ReducedSweep", "SweepResult", "DEFAULT_TOLERANCE", "DEFAULT_VECTORS_PER_POINT"]
+__all__ = ["ReducedSweep", "SweepResult", "DEFAULT_TOLERANCE", "DEFAULT_VECTORS_PER_POINT", "DEFAULT_MAX_VECTORS",
+           "memory_bytes_per_dof"]
 
 logger = logging.getLogger(__name__)
 
 #: Relative residual accepted at every frequency (see the module docstring).
 DEFAULT_TOLERANCE = 1e-6
-#: Krylov vectors per expansion point: one factorisation buys this many solves.
+#: Krylov vectors per expansion point: one factorisation buys this many solves. Measured on the
+#: Turin 60 Hz band (P1, 1-60 Hz): 12 / 20 / 30 / 40 / 60 vectors took 6 / 4 / 3 / 2 / 2 points
+#: and 34 / 21 / 22 / 17.5 / 25 s.
 DEFAULT_VECTORS_PER_POINT = 40
+#: Basis size beyond which a point adds only its own solution (`ReducedSweep`).
+DEFAULT_MAX_VECTORS = 160
 
 
 @dataclass
@@ -59,8 +64,8 @@ class SweepResult:
     Attributes
     ----------
     frequency_hz : (nf,) ndarray
-    basis : (n, m) complex ndarray
-        Orthonormal basis on the free dofs.
+    blocks : list of (n, k) complex ndarray
+        The orthonormal basis on the free dofs, as the blocks added at each expansion point.
     coefficients : (m, nf) complex ndarray
         The solution at ``frequency_hz[k]`` is ``basis @ coefficients[:, k]``.
     residual : (nf,) ndarray
@@ -72,15 +77,41 @@ class SweepResult:
     """
 
     frequency_hz: np.ndarray
-    basis: np.ndarray
+    blocks: list
     coefficients: np.ndarray
     residual: np.ndarray
     expansion_hz: list
     timings_s: dict = field(default_factory=dict)
 
+    @property
+    def basis(self) -> np.ndarray:
+        """The basis ``(n, m)`` as one array (a copy)."""
+        return np.hstack(self.blocks)
+
+    @property
+    def size(self) -> int:
+        """Number of basis vectors ``m``."""
+        return self.coefficients.shape[0]
+
     def observe(self, rows) -> np.ndarray:
         """``rows @ u`` at every frequency, ``(nf, nrows)``, for rows acting on the free dofs."""
-        return ((rows @ self.basis) @ self.coefficients).T
+        out, start = 0.0, 0
+        for block in self.blocks:
+            out = out + (rows @ block) @ self.coefficients[start:start + block.shape[1]]
+            start += block.shape[1]
+        return np.asarray(out).T
+
+
+def memory_bytes_per_dof(vectors_per_point: int = DEFAULT_VECTORS_PER_POINT,
+                         max_vectors: int = DEFAULT_MAX_VECTORS, frequencies: int = 60) -> float:
+    """Peak memory of a reduced sweep per free dof, bytes, an upper bound (`fem.memory`).
+
+    All complex128: the basis (at most ``max_vectors`` plus one vector per frequency), the
+    Arnoldi vectors of one point (``2 n`` long), the copies a new block goes through while it
+    joins the basis (four of its size), and the residual temporaries of one frequency group.
+    """
+    return 16.0 * (max_vectors + frequencies + 2 * vectors_per_point + 4 * vectors_per_point
+                   + 4 * _Basis.RESIDUAL_GROUP)
 
 
 class ReducedSweep:
@@ -97,16 +128,20 @@ class ReducedSweep:
         Largest relative residual accepted at any frequency.
     vectors_per_point : int, default: `DEFAULT_VECTORS_PER_POINT`
         Krylov vectors added at each expansion point.
+    max_vectors : int, default: `DEFAULT_MAX_VECTORS`
+        Basis size beyond which an expansion point adds only its own solution (so the basis,
+        and the memory, stay bounded by ``max_vectors`` plus one vector per frequency).
     """
 
     def __init__(self, problem, solver, *, tolerance: float = DEFAULT_TOLERANCE,
-                 vectors_per_point: int = DEFAULT_VECTORS_PER_POINT):
+                 vectors_per_point: int = DEFAULT_VECTORS_PER_POINT, max_vectors: int = DEFAULT_MAX_VECTORS):
         check_positive("tolerance", tolerance)
-        if isinstance(vectors_per_point, bool) or not isinstance(vectors_per_point, (int, np.integer)) \
-                or vectors_per_point < 1:
-            raise ValueError(f"vectors_per_point must be an integer >= 1, got {vectors_per_point!r}")
+        for name, value in (("vectors_per_point", vectors_per_point), ("max_vectors", max_vectors)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         self.problem, self.solver = problem, solver
         self.tolerance, self.vectors_per_point = float(tolerance), int(vectors_per_point)
+        self.max_vectors = int(max_vectors)
         self._matrices = problem.polynomial()  # A0, A1, A2 (omega in rad/s)
 
     def sweep(self, frequencies_hz, rhs: np.ndarray) -> SweepResult:
@@ -134,10 +169,11 @@ class ReducedSweep:
         basis = _Basis(rhs.size, self._matrices)
         timings = {"factor_solve": 0.0, "orthogonalise": 0.0, "residual": 0.0}
         expansion: list[float] = []
-        todo = f.size // 2  # start in the middle of the sweep
+        todo = f.size // 2  # the middle: measured best of middle, 2/3 and top on the Turin 60 Hz band
         while True:
             expansion.append(float(f[todo]))
-            self._expand(basis, f[todo], rhs, max(scale, 1e-3 * omega[todo]), timings)
+            vectors = min(self.vectors_per_point, max(1, self.max_vectors - basis.size))
+            self._expand(basis, f[todo], rhs, max(scale, 1e-3 * omega[todo]), vectors, timings)
             t0 = time.perf_counter()
             y, residual = basis.solve(omega, rhs)
             timings["residual"] += time.perf_counter() - t0
@@ -153,10 +189,11 @@ class ReducedSweep:
             todo = worst
         logger.info("reduced sweep %g-%g Hz: %d factorisations, %d vectors, largest residual %.1e",
                     f.min(), f.max(), len(expansion), basis.size, residual.max())
-        return SweepResult(f, basis.vectors, y, residual, expansion, timings)
+        return SweepResult(f, basis.blocks, y, residual, expansion, timings)
 
-    def _expand(self, basis: "_Basis", frequency_hz: float, rhs: np.ndarray, scale: float, timings: dict) -> None:
-        """Add the second-order Krylov vectors at ``frequency_hz`` (SOAR-like, see the module docstring).
+    def _expand(self, basis: "_Basis", frequency_hz: float, rhs: np.ndarray, scale: float, k: int,
+                timings: dict) -> None:
+        """Add ``k`` second-order Krylov vectors at ``frequency_hz`` (SOAR-like, see the module docstring).
 
         The Taylor coefficients are scaled by ``scale**k`` (``scale`` ~ the half-width of the
         sweep in rad/s) so that both halves of the linearised vectors have comparable norms.
@@ -164,7 +201,7 @@ class ReducedSweep:
         a0, a1, a2 = self._matrices
         w0 = 2 * np.pi * frequency_hz
         p1, p2 = a1 + (2 * w0) * a2, a2
-        k, n = self.vectors_per_point, rhs.size
+        n = rhs.size
         t0 = time.perf_counter()
         top = self.solver.solve(float(frequency_hz), rhs)
         timings["factor_solve"] += time.perf_counter() - t0
@@ -205,46 +242,72 @@ def _adjoint_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class _Basis:
-    """An orthonormal basis ``V`` with its images ``A_j V`` and projections ``V^H A_j V``."""
+    """An orthonormal basis ``V``, kept as the blocks added at each expansion point (no copies as
+    it grows), with the projections ``V^H A_j V``.
+
+    The images ``A_j V`` are not stored (they would triple the memory): the residuals are formed
+    by sparse products with ``V y``, a few frequencies at a time.
+    """
+
+    #: Frequencies whose residuals are formed together (bounds the temporaries to 3 x n x this).
+    RESIDUAL_GROUP = 16
 
     def __init__(self, n: int, matrices):
-        self._matrices = matrices
-        self.vectors = np.zeros((n, 0), dtype=complex)
-        self._images = [np.zeros((n, 0), dtype=complex) for _ in matrices]
+        self.n, self._matrices = n, matrices
+        self.blocks: list[np.ndarray] = []
         self._reduced = [np.zeros((0, 0), dtype=complex) for _ in matrices]
 
     @property
     def size(self) -> int:
-        return self.vectors.shape[1]
+        return sum(block.shape[1] for block in self.blocks)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """``V^H x``."""
+        if not self.blocks:
+            return np.zeros((0,) + x.shape[1:], dtype=complex)
+        return np.concatenate([_adjoint_product(block, x) for block in self.blocks])
+
+    def combine(self, y: np.ndarray) -> np.ndarray:
+        """``V y``."""
+        out = np.zeros((self.n,) + y.shape[1:], dtype=complex)
+        start = 0
+        for block in self.blocks:
+            out += block @ y[start:start + block.shape[1]]
+            start += block.shape[1]
+        return out
 
     def extend(self, rows: np.ndarray) -> None:
         """Orthonormalise the rows against the basis and among themselves; append what is new."""
         new = rows.T.copy()  # (n, k)
         for _ in range(2):
-            new -= self.vectors @ self._project(new)
+            new -= self.combine(self.project(new))
         # rank-revealing orthonormalisation of the new block: drop directions already spanned
         u, s, _ = np.linalg.svd(new, full_matrices=False)
         keep = s > 1e-10 * max(s.max(initial=0.0), 1.0)
         new = u[:, keep]
-        new -= self.vectors @ self._project(new)
+        new -= self.combine(self.project(new))
         new, _ = np.linalg.qr(new)
-        images = [a @ new for a in self._matrices]
-        old = self.vectors
-        self._reduced = [np.block([[r, self._project(im)], [_adjoint_product(new, img_old), _adjoint_product(new, im)]])
-                         for r, im, img_old in zip(self._reduced, images, self._images)]
-        self.vectors = np.hstack([old, new])
-        self._images = [np.hstack([img_old, im]) for img_old, im in zip(self._images, images)]
-
-    def _project(self, x: np.ndarray) -> np.ndarray:
-        """``V^H x`` without copying ``V``."""
-        return _adjoint_product(self.vectors, x)
+        reduced = []
+        for a, old in zip(self._matrices, self._reduced):
+            image = a @ new
+            # N^H A V = ((A^T conj N)^T V): one more sparse product instead of storing A V
+            left = (a.T @ new.conj()).T
+            bottom = np.hstack([left @ block for block in self.blocks] + [_adjoint_product(new, image)])
+            reduced.append(np.block([[old, self.project(image)], [bottom]]))
+        self._reduced = reduced
+        self.blocks.append(new)
 
     def solve(self, omega: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Galerkin coefficients ``y`` (m, nf) and relative residuals (nf,) at each ``omega``."""
         r0, r1, r2 = self._reduced
         systems = r0[None] + omega[:, None, None] * r1[None] + (omega**2)[:, None, None] * r2[None]
-        projected = self._project(rhs)
+        projected = self.project(rhs)
         y = np.linalg.solve(systems, np.broadcast_to(projected, (omega.size, projected.size))[..., None])[..., 0].T
-        w0, w1, w2 = self._images
-        residual = w0 @ y + (w1 @ y) * omega + (w2 @ y) * omega**2 - rhs[:, None]
-        return y, np.linalg.norm(residual, axis=0) / np.linalg.norm(rhs)
+        a0, a1, a2 = self._matrices
+        residual = np.empty(omega.size)
+        for start in range(0, omega.size, self.RESIDUAL_GROUP):
+            part = slice(start, start + self.RESIDUAL_GROUP)
+            u, w = self.combine(y[:, part]), omega[part]
+            r = a0 @ u + (a1 @ u) * w + (a2 @ u) * w**2 - rhs[:, None]
+            residual[part] = np.linalg.norm(r, axis=0)
+        return y, residual / np.linalg.norm(rhs)

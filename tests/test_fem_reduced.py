@@ -93,6 +93,7 @@ def test_observe_applies_rows_to_every_frequency(column_problem):
 @pytest.mark.parametrize("kwargs, match", [
     ({"tolerance": 0.0}, "tolerance"), ({"tolerance": float("nan")}, "tolerance"),
     ({"vectors_per_point": 0}, "vectors_per_point"), ({"vectors_per_point": 2.5}, "vectors_per_point"),
+    ({"max_vectors": 0}, "max_vectors"),
 ])
 def test_bad_settings_are_rejected(column_problem, kwargs, match):
     problem, *_ = column_problem
@@ -132,3 +133,26 @@ def test_superlu_keeps_the_factorisation_of_the_last_frequency(column_problem):
     solver.restart()
     solver.solve(13.0, rhs)
     assert solver.factorizations == 3
+
+
+def test_a_full_basis_still_converges_one_solution_per_point(column_problem):
+    problem, load, *_ = column_problem
+    rhs = problem.restrict(load).astype(complex)
+    frequencies = np.arange(1.0, 101.0, 3.0)
+    result = ReducedSweep(problem, make_solver(problem, solver="superlu"), tolerance=1e-8, vectors_per_point=8,
+                          max_vectors=8).sweep(frequencies, rhs)
+    assert np.all(result.residual <= 1e-8)
+    assert len(result.expansion_hz) > 1 and result.size <= 8 + len(result.expansion_hz) - 1
+    assert [block.shape[1] for block in result.blocks][1:] == [1] * (len(result.blocks) - 1)
+
+
+def test_memory_guard_counts_the_reduced_basis():
+    from fem import memory
+    from fem.reduced import memory_bytes_per_dof
+
+    plain = memory.solve_memory_bytes(100_000, solver="pardiso")[1]
+    reduced = memory.solve_memory_bytes(100_000, solver="pardiso", sweep="reduced")[1]
+    assert reduced - plain == pytest.approx(100_000 * memory_bytes_per_dof())
+    assert 16 * 160 < memory_bytes_per_dof() < 16 * 1000  # at least the basis, at most ~1000 vectors
+    with pytest.raises(ValueError, match="sweep"):
+        memory.solve_memory_bytes(100_000, sweep="modal")
