@@ -21,14 +21,14 @@ where the current approximation is worst (the greedy of reduced-basis methods: H
 & Stamm, *Certified Reduced Basis Methods for Parametrized PDEs*, Springer 2016, ch. 3): start at
 the middle frequency, evaluate the true relative residual ``|A(omega) V y - f| / |f|`` at every
 frequency of the sweep, add a point at the worst one, until every residual is below the
-tolerance. The residuals are exact (no estimate): with the images ``A_j V`` stored, all
-frequencies cost three dense products of the basis size, no sparse solve. An expansion point's
-own solution is in the span, so the loop ends after at most one point per frequency.
+tolerance. The residuals are exact (no estimate): three sparse products with ``V y`` per
+frequency, no solve. An expansion point's own solution is in the span, so the loop ends after at
+most one point per frequency.
 
 **Tolerance.** The residual is not the error: ``e = A^-1 r``, and near a lightly damped resonance
 ``A^-1`` amplifies. The default 1e-6 was calibrated on the Turin 60 Hz band (P1 and P2, Rayleigh
-and hysteretic): the FRFs then differ from a direct solve at every frequency by less than 1e-6 of
-the largest receptance (`docs/fem.md`), four orders below the discretisation error.
+and hysteretic): the FRFs then differ from a direct solve by at most 7e-10 of the largest
+receptance (`docs/fem.md`), far below the discretisation error.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ logger = logging.getLogger(__name__)
 DEFAULT_TOLERANCE = 1e-6
 #: Krylov vectors per expansion point: one factorisation buys this many solves. Measured on the
 #: Turin 60 Hz band (P1, 1-60 Hz): 12 / 20 / 30 / 40 / 60 vectors took 6 / 4 / 3 / 2 / 2 points
-#: and 34 / 21 / 22 / 17.5 / 25 s.
+#: and 34 / 21 / 22 / 13.5 / 25 s (docs/fem.md).
 DEFAULT_VECTORS_PER_POINT = 40
 #: Basis size beyond which a point adds only its own solution (`ReducedSweep`).
 DEFAULT_MAX_VECTORS = 160
@@ -178,8 +178,9 @@ class ReducedSweep:
             y, residual = basis.solve(omega, rhs)
             timings["residual"] += time.perf_counter() - t0
             worst = int(np.argmax(residual))
-            logger.debug("reduced sweep: %d points, %d vectors, worst residual %.2e at %g Hz",
-                         len(expansion), basis.size, residual[worst], f[worst])
+            logger.info("reduced sweep %g-%g Hz: point %d at %g Hz, %d vectors, %d of %d frequencies converged, "
+                        "worst residual %.1e at %g Hz", f.min(), f.max(), len(expansion), expansion[-1], basis.size,
+                        int(np.sum(residual <= self.tolerance)), f.size, residual[worst], f[worst])
             if residual[worst] <= self.tolerance:
                 break
             if float(f[worst]) in expansion:  # its own solution is in the span: only round-off is left

@@ -205,9 +205,9 @@ def test_main_job_checks_the_site_before_any_work(tmp_path, capsys):
     text = (REPO / "sites" / "turin.toml").read_text().replace("frequency_max_hz = 300.0", "frequency_max_hz = 299.0")
     text = text.replace("element_order = 2", "element_order = 1")  # the P1 meshes of docs/mesh.md
     site.write_text(text.replace('model = "fem2.5d"', 'model = "fem3d"'))  # the 3D model's memory guard
-    with pytest.raises(SystemExit):  # an FEM run that would not fit in 1 GB is refused up front
-        predict_site.main(["--site", str(site), "--soil", "fem", "--memory-limit-gb", "1", "--quiet",
+    with pytest.raises(SystemExit):  # an FEM run that would not fit in 1.5 GB is refused up front
+        predict_site.main(["--site", str(site), "--soil", "fem", "--memory-limit-gb", "1.5", "--quiet",
                            "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert "the FEM band <= 150 Hz" in err and "more than the memory limit of 1.0 GB" in err
-    assert "the FEM band <= 60 Hz" not in err  # 17k nodes: it fits
+    assert "the FEM band <= 150 Hz" in err and "more than the memory limit of 1.5 GB" in err
+    assert "the FEM band <= 60 Hz" not in err  # 16k nodes, 1.4 GB with the reduced basis: it fits
