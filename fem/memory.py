@@ -17,8 +17,9 @@ estimate, the limit and the settings that change them.
   restart vectors);
 * P2 (not measured): about twice the nonzeros per row of P1, so twice the per-dof costs;
 * the reduced sweep (``[fem] sweep = "reduced"``, the default) adds its basis and temporaries,
-  `fem.reduced.memory_bytes_per_dof` (an upper bound: 8.4 kB per dof with the defaults; the Turin
-  60 Hz P1 band peaked at 1.63 GiB with it against 1.04 GiB per frequency).
+  `fem.reduced.memory_bytes_per_dof` (an upper bound: 8.4 kB per dof with the defaults, for a
+  basis of 220 vectors; the Turin 60 Hz P1 band, 77 vectors, peaked at 1.29 GiB with it against
+  1.04 GiB per frequency).
 
 The memory limit is, in order: the ``memory_limit_bytes`` argument, the environment variable
 ``METROVIB_MEMORY_LIMIT_GB``, or 80 % of the memory available now (``MemAvailable``).

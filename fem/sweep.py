@@ -3,8 +3,8 @@
 The sweep runs band by band (site file ``[fem] bands_hz``): each band gets its own mesh, sized
 for the band's upper edge by the rule ``d <= Vs / (n f_max)``, so the many low frequencies are
 solved on small meshes. Per band: assemble once, analyse the pattern once, then per chunk of
-frequencies a reduced sweep (`fem.reduced`: two to four factorisations and a few dozen solves
-stand for 30 frequencies; ``[fem] sweep = "per_frequency"`` factors and solves at each one); the
+frequencies a reduced sweep (`fem.reduced`: two or three factorisations and a few dozen solves
+stand for up to 60 frequencies; ``[fem] sweep = "per_frequency"`` factors and solves at each one); the
 FRFs are rows of a fixed observation matrix (`fem.frf`).
 
 **Chunks and Dask.** A band's frequencies are cut into contiguous chunks (`fem.parallel`), each

@@ -43,7 +43,7 @@ def test_sweep_through_three_resonances_matches_direct_solves_from_few_factorisa
     solver = make_solver(problem, solver="superlu")
     result = ReducedSweep(problem, solver, tolerance=1e-8, vectors_per_point=8).sweep(frequencies, rhs)
     assert np.all(result.residual <= 1e-8)
-    assert len(result.expansion_hz) == solver.factorizations <= 12  # against 100 for a direct sweep
+    assert len(result.expansion_hz) == solver.factorizations <= 4  # against 100 for a direct sweep (2 measured)
     reduced = result.basis @ result.coefficients
     errors = []
     for k in range(0, frequencies.size, 9):
