@@ -59,7 +59,7 @@ logger = logging.getLogger(__name__)
 #: Frequencies per chunk, per ``[fem] sweep``. Per frequency: small enough that two workers share a
 #: 60-frequency band evenly and a kill loses little, large enough for factorisation reuse. Reduced:
 #: a chunk's factorisations serve all its frequencies, so chunks are long (Turin 1-60 Hz, P1: 2
-#: factorisations and 13.5 s as one chunk, 5 and 29 s as two of 30).
+#: factorisations and 17.5 s as one chunk, 5 and 29 s as two of 30).
 DEFAULT_CHUNK_FREQUENCIES = {"reduced": 60, "per_frequency": 6}
 
 

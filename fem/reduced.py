@@ -51,7 +51,7 @@ logger = logging.getLogger(__name__)
 DEFAULT_TOLERANCE = 1e-6
 #: Krylov vectors per expansion point: one factorisation buys this many solves. Measured on the
 #: Turin 60 Hz band (P1, 1-60 Hz): 12 / 20 / 30 / 40 / 60 vectors took 6 / 4 / 3 / 2 / 2 points
-#: and 34 / 21 / 22 / 13.5 / 25 s (docs/fem.md).
+#: and 34 / 21 / 22 / 17.5 / 25 s (docs/fem.md).
 DEFAULT_VECTORS_PER_POINT = 40
 #: Basis size beyond which a point adds only its own solution (`ReducedSweep`).
 DEFAULT_MAX_VECTORS = 160
