@@ -171,6 +171,11 @@ class PardisoComplexSymmetric:
         iparm[10] = 0  # no scaling (symmetric indefinite default)
         iparm[12] = 0  # no weighted matching (default for symmetric)
         iparm[17] = -1  # report nnz in factors
+        # Two-level parallel factorisation. With the classic one (0) PARDISO factored the Turin
+        # 150 Hz band (411k dofs, P1) on one thread for more than 12 minutes; with this one it
+        # took 227 s on both cores (CPU / wall 1.95). On the 60 Hz band (53k dofs) both use the
+        # two cores, this one 5-10 % faster.
+        iparm[23] = 1
         iparm[26] = 0
         iparm[27] = 0 if precision == "double" else 1
         iparm[34] = 1  # zero-based indices
