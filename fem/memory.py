@@ -84,10 +84,10 @@ def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "d
     SuperLU is given PARDISO's estimate (its fill with a minimum-degree ordering is no smaller).
     ``sweep = "reduced"`` adds the reduced basis (`fem.reduced.memory_bytes_per_dof`).
     """
-    from .reduced import memory_bytes_per_dof
+    from .reduced import SWEEPS, memory_bytes_per_dof
 
     check_choice("solver", solver, SOLVERS)
-    check_choice("sweep", sweep, ("reduced", "per_frequency"))
+    check_choice("sweep", sweep, SWEEPS)
     per_dof = BYTES_PER_DOF * (2.0 if order == 2 else 1.0) + (memory_bytes_per_dof() if sweep == "reduced" else 0.0)
     base = per_dof * dofs
     direct = base + pardiso_bytes(dofs, precision=precision, order=order)

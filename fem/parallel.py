@@ -47,9 +47,7 @@ from mesh.atomic import array_digest, atomic_path
 from .damping import DampingModel
 from .memory import check_memory, dofs_from_nodes, solve_memory_bytes
 from .memory import memory_limit_bytes as default_memory_limit
-from .reduced import DEFAULT_TOLERANCE, ReducedSweep
-
-SWEEPS = ("reduced", "per_frequency")
+from .reduced import CHUNK_FREQUENCIES, DEFAULT_TOLERANCE, SWEEPS, ReducedSweep
 
 __all__ = ["BandJob", "DEFAULT_CHUNK_FREQUENCIES", "plan_chunks", "solve_chunk", "run_chunks", "release_model",
            "checkpoint_path", "save_frequency", "load_frequency"]
@@ -58,9 +56,8 @@ logger = logging.getLogger(__name__)
 
 #: Frequencies per chunk, per ``[fem] sweep``. Per frequency: small enough that two workers share a
 #: 60-frequency band evenly and a kill loses little, large enough for factorisation reuse. Reduced:
-#: a chunk's factorisations serve all its frequencies, so chunks are long (Turin 1-60 Hz, P1: 2
-#: factorisations and 17.5 s as one chunk, 5 and 29 s as two of 30).
-DEFAULT_CHUNK_FREQUENCIES = {"reduced": 60, "per_frequency": 6}
+#: long chunks (`fem.reduced.CHUNK_FREQUENCIES`).
+DEFAULT_CHUNK_FREQUENCIES = {"reduced": CHUNK_FREQUENCIES, "per_frequency": 6}
 
 
 @dataclass(frozen=True, eq=False)

@@ -42,11 +42,17 @@ import numpy as np
 from ._threads import limited_threads
 from ._validation import check_positive
 
-__all__ = ["ReducedSweep", "SweepResult", "DEFAULT_TOLERANCE", "DEFAULT_VECTORS_PER_POINT", "DEFAULT_MAX_VECTORS",
-           "memory_bytes_per_dof"]
+__all__ = ["ReducedSweep", "SweepResult", "SWEEPS", "CHUNK_FREQUENCIES", "DEFAULT_TOLERANCE",
+           "DEFAULT_VECTORS_PER_POINT", "DEFAULT_MAX_VECTORS", "memory_bytes_per_dof"]
 
 logger = logging.getLogger(__name__)
 
+#: How a chunk of frequencies is solved (``[fem] sweep``): this module's sweep, or one solve each.
+SWEEPS = ("reduced", "per_frequency")
+#: Frequencies per chunk of the reduced sweep (`fem.parallel`): its factorisations serve them all,
+#: so chunks are long (Turin 1-60 Hz, P1: 2 factorisations and 17.5 s as one chunk, 5 and 29 s as
+#: two of 30).
+CHUNK_FREQUENCIES = 60
 #: Relative residual accepted at every frequency (see the module docstring).
 DEFAULT_TOLERANCE = 1e-6
 #: Krylov vectors per expansion point: one factorisation buys this many solves. Measured on the
@@ -103,7 +109,7 @@ class SweepResult:
 
 
 def memory_bytes_per_dof(vectors_per_point: int = DEFAULT_VECTORS_PER_POINT,
-                         max_vectors: int = DEFAULT_MAX_VECTORS, frequencies: int = 60) -> float:
+                         max_vectors: int = DEFAULT_MAX_VECTORS, frequencies: int = CHUNK_FREQUENCIES) -> float:
     """Peak memory of a reduced sweep per free dof, bytes, an upper bound (`fem.memory`).
 
     All complex128: the basis (at most ``max_vectors`` plus one vector per frequency), the
@@ -217,10 +223,11 @@ class ReducedSweep:
             timings["factor_solve"] += time.perf_counter() - t0
             t0 = time.perf_counter()
             before = np.linalg.norm(new)
-            new -= _inner(q[:j], new) @ q[:j]  # classical Gram-Schmidt, repeated when it cancelled
+            # classical Gram-Schmidt, repeated when it cancelled
+            new -= _adjoint_product(q[:j].T, new) @ q[:j]
             norm = np.linalg.norm(new)
             if norm < 0.7 * before:  # (Daniel, Gragg, Kaufman & Stewart 1976)
-                new -= _inner(q[:j], new) @ q[:j]
+                new -= _adjoint_product(q[:j].T, new) @ q[:j]
                 norm = np.linalg.norm(new)
             timings["orthogonalise"] += time.perf_counter() - t0
             if not np.isfinite(norm) or norm == 0.0:
@@ -230,11 +237,6 @@ class ReducedSweep:
         t0 = time.perf_counter()
         basis.extend(q[:size, :n])
         timings["orthogonalise"] += time.perf_counter() - t0
-
-
-def _inner(rows: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``rows.conj() @ x`` without copying ``rows``."""
-    return (x.conj() @ rows.T).conj()
 
 
 def _adjoint_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ._validation import check_choice, check_positive, check_range
 from .damping import DAMPING_KINDS, DampingModel
-from .parallel import SWEEPS
+from .reduced import SWEEPS
 from .solvers import SOLVERS
 
 __all__ = ["FemSettings"]
