@@ -106,7 +106,8 @@ class PardisoSolver:
         solution = self._pardiso.solve(rhs)
         columns = 1 if np.ndim(rhs) == 1 else np.shape(rhs)[1]
         self._solve_seconds = (time.perf_counter() - t0) / columns
-        self._remember(frequency_hz, rhs, solution)
+        if self.reuse_iterations:  # the history only serves the GMRES starts of factorisation reuse
+            self._remember(frequency_hz, rhs, solution)
         return solution
 
     def _same_rhs(self, rhs: np.ndarray) -> bool:
