@@ -24,7 +24,7 @@ from fem.fem25d.operators import assemble_operators  # noqa: E402
 from fem.fem25d.pml import PerfectlyMatchedLayer  # noqa: E402
 from fem.fem25d.reduced import ReducedBasis  # noqa: E402
 from fem.fem25d.solvers import make_solver  # noqa: E402
-from fem.fem25d.wavenumbers import cosine_transform_weights, wavenumber_grid  # noqa: E402
+from fem.fem25d.wavenumbers import cosine_transform_weights, refine_for_transform, wavenumber_grid  # noqa: E402
 from mesh.section import SectionGeometry, build_section, uniform_size  # noqa: E402
 
 SITE = Path(__file__).resolve().parents[1] / "sites" / "turin.toml"
@@ -76,7 +76,53 @@ def test_wavenumber_grid_follows_the_phase_of_distant_receivers():
     assert far.size > near.size
 
 
+def _damped_pole(k, eps=0.02, k0=1.0):
+    """Even pair of Lorentzians: (1/pi) int_0^inf f cos(kd) dk = exp(-eps d) cos(k0 d) exactly."""
+    return (eps / ((k - k0) ** 2 + eps**2) + eps / ((k + k0) ** 2 + eps**2))[None, :]
+
+
+def test_refinement_controls_the_transform_at_every_distance():
+    # a pole (width eps) that the initial grid does not resolve: unrefined, the far field is wrong
+    d = np.linspace(0.0, 60.0, 241)
+    exact = np.exp(-0.02 * d) * np.cos(d)
+    k0 = np.r_[0.0, np.linspace(0.05, 3.0, 30), np.geomspace(3.1, 2e4, 200)]
+    level = np.maximum(np.abs(exact), 1e-3)
+    assert (np.abs(cosine_transform_weights(k0, d) @ _damped_pole(k0)[0] - exact) / level).max() > 1.0
+    errors, sizes = [], []
+    for tolerance in (1e-2, 1e-3):
+        k, values, report = refine_for_transform(k0, _damped_pole, d, tolerance=tolerance, floor=1e-3, max_rounds=20)
+        assert report.error_ratio <= 1 and report.samples == k.size
+        np.testing.assert_allclose(values, _damped_pole(k))
+        error = (np.abs(cosine_transform_weights(k, d) @ values[0] - exact) / level).max()
+        assert error < tolerance  # the returned grid is one level finer than the controlled one
+        errors.append(error)
+        sizes.append(k.size)
+    assert errors[1] < errors[0] / 3 and sizes[1] > sizes[0]
+    # beyond the midpoints of the initial grid (evaluated for the first estimate), most samples
+    # went to the pole, not everywhere
+    k, _, _ = refine_for_transform(k0, _damped_pole, d, tolerance=1e-3, floor=1e-3, max_rounds=20)
+    near = (k > 0.8) & (k < 1.2)
+    added_near = near.sum() - 2 * np.count_nonzero((k0 > 0.8) & (k0 < 1.2))
+    assert added_near > 0.6 * (k.size - (2 * k0.size - 1))
+    assert np.count_nonzero(k > 10.0) < 2 * np.count_nonzero(k0 > 10.0)
+
+
+def test_refinement_floor_and_no_refinement():
+    d = np.linspace(0.0, 60.0, 241)
+    k0 = np.r_[0.0, np.linspace(0.05, 3.0, 30), np.geomspace(3.1, 2e4, 200)]
+    loose = refine_for_transform(k0, _damped_pole, d, tolerance=1e-2, floor=0.3, max_rounds=20)[2]
+    tight = refine_for_transform(k0, _damped_pole, d, tolerance=1e-2, floor=1e-3, max_rounds=20)[2]
+    assert loose.samples < tight.samples  # a higher floor asks less of the small values
+    k, values, report = refine_for_transform(k0, _damped_pole, d, max_rounds=0)
+    np.testing.assert_array_equal(k, k0)
+    assert report.rounds == 0 and math.isnan(report.error_ratio)
+    with pytest.raises(ValueError, match="tolerance"):
+        refine_for_transform(k0, _damped_pole, d, tolerance=0.0)
+
+
 @pytest.mark.parametrize("kwargs, message", [
+    (dict(max_refinements=-1), "max_refinements"),
+    (dict(transform_tolerance=0.0), "transform_tolerance"),
     (dict(phase_step_rad=-1.0), "phase_step_rad"),
     (dict(resolution=0.0), "resolution"),
     (dict(dense_min=1.2), "dense_min"),

@@ -43,7 +43,7 @@ from .reduced import ReducedBasis
 from .settings import Fem25dSettings
 from .._threads import limited_threads
 from .solvers import make_solver
-from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
+from .wavenumbers import cosine_transform_weights, refine_for_transform, sinc, wavenumber_grid
 
 __all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function"]
 
@@ -316,29 +316,42 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     receivers = np.zeros((frequency.size, len(model.receivers), distance.size), dtype=complex)
     wavenumbers = np.zeros(frequency.size, dtype=int)
     solves = np.zeros(frequency.size, dtype=int)
+    refinement = []  # (bisection rounds, estimated transform error / tolerance) per frequency
     try:
         for i, f in enumerate(frequency):
             omega = 2 * math.pi * f
-            k = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
-                                footprint_length_m=length, receiver_distance_m=receiver_distance,
-                                sampling=settings.sampling)
-            if basis is not None:
-                before = basis.n_solves
-                a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
-                solves[i] = basis.n_solves - before
-            else:
-                a, r, solves[i] = _direct_sweep(operators, solver, k, omega)
-            load = sinc(0.5 * k * length)
-            weights = cosine_transform_weights(k, distance)
-            invert[i] = weights @ (load**2 * a)
-            receivers[i] = (weights @ (load * r).T).T
+            initial = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
+                                      footprint_length_m=length, receiver_distance_m=receiver_distance,
+                                      sampling=settings.sampling)
+            before = basis.n_solves if basis is not None else 0
+            direct = [0]
+
+            def integrands(k, omega=omega):
+                """Rows: ``sinc^2 a(k)`` (invert) and ``sinc r(k)`` per receiver, at wavenumbers ``k``."""
+                if basis is not None:
+                    a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
+                else:
+                    a, r, n = _direct_sweep(operators, solver, k, omega)
+                    direct[0] += n
+                load = sinc(0.5 * k * length)
+                return np.vstack([load**2 * a, load * r])
+
+            s = settings.sampling
+            k, values, report = refine_for_transform(initial, integrands, distance, tolerance=s.transform_tolerance,
+                                                     floor=s.transform_floor, max_rounds=s.max_refinements)
+            solves[i] = basis.n_solves - before if basis is not None else direct[0]
+            transformed = cosine_transform_weights(k, distance) @ values.T  # (nd, 1 + n_receivers)
+            invert[i] = transformed[:, 0]
+            receivers[i] = transformed[:, 1:].T
             wavenumbers[i] = k.size
+            refinement.append((report.rounds, report.error_ratio))
             if tick is not None:
                 tick(1)
     finally:
         solver.release()
     stats = {"lower_hz": lower, "upper_hz": upper, "n_dofs": operators.n_dofs, "n_elements": section.n_elements,
-             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name}
+             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name,
+             "refinement_rounds": [r for r, _ in refinement], "transform_error_ratio": [e for _, e in refinement]}
     logger.info("band %.0f-%.0f Hz: %d unknowns, %.1f s", lower, upper, operators.n_dofs, stats["seconds"])
     return invert, receivers, wavenumbers, solves, stats
 

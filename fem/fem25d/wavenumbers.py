@@ -23,16 +23,31 @@ quasi-static and smooth in ``log k``. Below ``k_S`` a receiver at in-section dis
 load carries the phase ``q r`` with ``q = sqrt(k_S^2 - k^2)``, which changes fast near ``k_S``; the
 steps are refined so that it moves at most ``phase_step_rad`` per sample. ``k_max`` is set by the
 pad footprint: the load's transform ``sinc(k L_p / 2)`` has fallen to a few per cent of its peak.
+
+Error control. That grid is only the start: :func:`refine_for_transform` evaluates the midpoint
+of every interval, estimates the transform's error at every distance of the dataset from the
+midpoint defects, and bisects the intervals that carry the error where it exceeds a relative
+tolerance (with a floor relative to the largest value), until the estimate passes. Far from the
+load the transform is a small remainder of cancelling contributions (at 40 m and 300 Hz about
+1e-5 of the driving point), so it needs the section response far more accurately than the
+driving point does; the control sees that for every output (the invert line and each receiver)
+and distance, and puts the samples where that distance needs them (for the lined Turin tunnel,
+mostly below ``k_S``, where the lining's structure lies).
 """
 
 from __future__ import annotations
 
+import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["WavenumberSampling", "wavenumber_grid", "cosine_transform_weights", "sinc"]
+__all__ = ["WavenumberSampling", "wavenumber_grid", "cosine_transform_weights", "sinc", "refine_for_transform",
+           "TransformRefinement"]
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -56,6 +71,16 @@ class WavenumberSampling:
         in-section distance ``r`` from the load (``q = sqrt(k_S^2 - k^2)``): off-axis receivers
         at high frequency need finer steps below ``k_S``, where ``dq/dk`` grows as
         ``k / q`` (bounded by the damping: ``|q| >= sqrt(2 xi) k_S``).
+    transform_tolerance : float, default: 0.05
+        Error control of the grid (:func:`refine_for_transform`): the largest estimated error of
+        the transformed response at any distance, relative to its modulus there (``0.05``: 0.4 dB;
+        the returned transform is one bisection finer, typically 0.1 dB).
+    transform_floor : float, default: 1e-6
+        Below ``transform_floor`` times the largest modulus over distance (the driving point for
+        the invert line), the tolerance is ``transform_tolerance`` times that level instead.
+    max_refinements : int, default: 8
+        Rounds of interval bisection at most; 0 keeps the initial grid (no error control: the
+        sampling before issue 12).
     """
 
     resolution: float = 0.2
@@ -65,9 +90,17 @@ class WavenumberSampling:
     growth: float = 1.15
     footprint_periods: float = 3.0
     phase_step_rad: float = 0.2
+    transform_tolerance: float = 0.05
+    transform_floor: float = 1e-6
+    max_refinements: int = 8
 
     def __post_init__(self) -> None:
-        for name in ("resolution", "low_step", "footprint_periods", "phase_step_rad"):
+        if isinstance(self.max_refinements, bool) or not isinstance(self.max_refinements, int) \
+                or not 0 <= self.max_refinements <= 30:
+            raise ValueError(f"max_refinements must be an integer in [0, 30] (bisection rounds), "
+                             f"got {self.max_refinements!r}; 0 disables the error control")
+        for name in ("resolution", "low_step", "footprint_periods", "phase_step_rad", "transform_tolerance",
+                     "transform_floor"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
@@ -183,3 +216,136 @@ def cosine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarra
     weights[:, :-1] += w_a
     weights[:, 1:] += w_b
     return weights / math.pi
+
+
+@dataclass(frozen=True)
+class TransformRefinement:
+    """What :func:`refine_for_transform` did at one frequency.
+
+    Attributes
+    ----------
+    rounds : int
+        Bisection rounds (0: the initial grid and its midpoints were enough).
+    initial_samples, samples : int
+        Wavenumbers before and after (the midpoints that the estimate needs included).
+    error_ratio : float
+        Largest estimated error over its tolerance, at any distance and output, of the returned
+        grid's coarser level (<= 1 when the control converged; the returned transform, one level
+        finer, is typically about four times better still).
+    """
+
+    rounds: int
+    initial_samples: int
+    samples: int
+    error_ratio: float
+
+
+def refine_for_transform(
+    wavenumber_rad_m: np.ndarray,
+    evaluate: Callable[[np.ndarray], np.ndarray],
+    distance_m: np.ndarray,
+    *,
+    tolerance: float = 0.01,
+    floor: float = 1e-6,
+    max_rounds: int = 8,
+    marking: float = 0.1,
+) -> tuple[np.ndarray, np.ndarray, TransformRefinement]:
+    """Bisect the wavenumber intervals until the cosine transform is right at every distance.
+
+    The error of the piecewise-linear Filon transform (:func:`cosine_transform_weights`) is the
+    interpolation error of the integrand alone. It is estimated by one more level: with the
+    midpoint ``m`` of every interval ``[a, b]`` evaluated, the finer transform differs from the
+    coarser one by ``sum_i e_i H_i(d)``, where ``e_i = F(m) - (F(a) + F(b)) / 2`` is the
+    interval's midpoint interpolation defect and ``H_i(d)`` the transform of the hat function on
+    ``[a, b]`` peaking at ``m`` (its column of the finer grid's weights). Where that difference
+    exceeds ``tolerance * max(|u(d)|, floor * max_d |u|)`` at some distance and output, the
+    intervals whose term ``|e_i H_i(d)|`` is largest there (at least ``marking`` times the
+    largest, or above the tolerance on its own) are bisected, and their new midpoints
+    evaluated. So samples go where the transform at the distances that fail needs them, and a
+    receiver far along the axis is controlled at its own (small) level, not the driving point's.
+
+    Written here rather than taken from a library: adaptive quadrature packages (``scipy.integrate``,
+    ``quadpy``) refine one integral of a scalar function they may call anywhere, whereas this
+    controls hundreds of oscillatory integrals (every distance) of a vector integrand that costs a
+    reduced-basis evaluation per batch of samples.
+
+    Parameters
+    ----------
+    wavenumber_rad_m : (N + 1,) ndarray
+        Initial grid, strictly increasing from 0 (e.g. :func:`wavenumber_grid`).
+    evaluate : callable
+        ``evaluate(k)`` -> ``(n_out, k.size)`` complex array: the integrands (the transformed
+        quantities' wavenumber spectra, load factors included) at wavenumbers ``k``.
+    distance_m : (nd,) ndarray
+        Distances at which the transforms must be right (m).
+    tolerance, floor : float
+        Relative tolerance and its floor (fraction of each output's largest modulus over distance).
+    max_rounds : int
+        Bisection rounds at most; 0 evaluates the initial grid only (no estimate,
+        ``error_ratio`` NaN). If the estimate still fails then, a ``logging`` warning says so
+        and the finest transform is returned (``error_ratio > 1`` in the report).
+    marking : float
+        Fraction of the largest term above which an interval is bisected.
+
+    Returns
+    -------
+    wavenumber_rad_m : (M + 1,) ndarray
+        Every wavenumber evaluated (the final grid and its midpoints), increasing.
+    values : (n_out, M + 1) ndarray
+        The integrands there; transform with ``cosine_transform_weights(wavenumber_rad_m, d) @ values.T``.
+    report : TransformRefinement
+    """
+    k = np.asarray(wavenumber_rad_m, dtype=float)
+    d = np.asarray(distance_m, dtype=float)
+    if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
+        raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
+    if not (0 < tolerance and 0 <= floor and 0 < marking <= 1):
+        raise ValueError(f"tolerance must be > 0, floor >= 0 and marking in (0, 1], got {tolerance}, {floor}, {marking}")
+    points = list(k)
+    values = np.atleast_2d(np.asarray(evaluate(k)))
+    if max_rounds == 0:
+        return k, values, TransformRefinement(rounds=0, initial_samples=k.size, samples=k.size, error_ratio=math.nan)
+    left, right = np.arange(k.size - 1), np.arange(1, k.size)
+    mid = np.full(left.size, -1)
+    ratio, rounds = math.inf, 0
+    while True:
+        new = np.flatnonzero(mid < 0)
+        if new.size:
+            k_new = 0.5 * (np.asarray(points)[left[new]] + np.asarray(points)[right[new]])
+            mid[new] = np.arange(len(points), len(points) + new.size)
+            points.extend(k_new)
+            values = np.concatenate([values, np.atleast_2d(np.asarray(evaluate(k_new)))], axis=1)
+        grid = np.asarray(points)
+        order = np.argsort(grid)
+        position = np.empty_like(order)
+        position[order] = np.arange(order.size)
+        weights = cosine_transform_weights(grid[order], d)  # (nd, M + 1)
+        fine = weights @ values[:, order].T  # (nd, n_out)
+        defect = values[:, mid] - 0.5 * (values[:, left] + values[:, right])  # (n_out, n_intervals)
+        hat = weights[:, position[mid]]  # (nd, n_intervals)
+        estimate = hat @ defect.T  # fine - coarse, (nd, n_out)
+        level = np.abs(fine)
+        allowed = tolerance * np.maximum(level, floor * level.max(axis=0, keepdims=True))
+        allowed = np.where(allowed > 0, allowed, np.inf)
+        excess = np.abs(estimate) / allowed
+        ratio = float(excess.max())
+        if ratio <= 1 or rounds == max_rounds:
+            break
+        score = np.zeros(left.size)
+        for j in range(values.shape[0]):
+            failing = excess[:, j] > 1
+            if failing.any():
+                terms = np.abs(hat[failing] * defect[j][None, :]) / allowed[failing, j][:, None]
+                score = np.maximum(score, terms.max(axis=0))
+        marked = (score >= marking * score.max()) | (score > 1)
+        rounds += 1
+        # a marked interval [a, b] with midpoint m becomes [a, m] and [m, b], their midpoints unknown
+        keep = ~marked
+        left = np.concatenate([left[keep], left[marked], mid[marked]])
+        right = np.concatenate([right[keep], mid[marked], right[marked]])
+        mid = np.concatenate([mid[keep], np.full(2 * int(marked.sum()), -1)])
+    if ratio > 1:
+        logger.warning("wavenumber grid: the transform's estimated error is %.3g times its tolerance %.3g "
+                       "after %d bisection rounds (raise max_refinements)", ratio, tolerance, rounds)
+    report = TransformRefinement(rounds=rounds, initial_samples=k.size, samples=grid.size, error_ratio=ratio)
+    return grid[order], values[:, order], report
