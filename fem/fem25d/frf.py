@@ -38,7 +38,7 @@ from mesh.section import SectionGeometry, build_section
 
 from .model import Material, SectionModel
 from .operators import assemble_operators
-from .pml import PerfectlyMatchedLayer
+from .pml import PerfectlyMatchedLayer, stretch_length_for_reflection
 from .reduced import ReducedBasis
 from .settings import Fem25dSettings
 from .._threads import limited_threads
@@ -279,6 +279,23 @@ def _direct_sweep(operators, solver, k: np.ndarray, omega: float):
     return a, r, k.size
 
 
+def band_pml(model: SectionModel, settings: Fem25dSettings, geometry: SectionGeometry,
+             lower_hz: float) -> PerfectlyMatchedLayer:
+    """The PML of a band whose lowest frequency is ``lower_hz``.
+
+    Its stretch length: ``settings.pml_stretch_wavelengths`` P wavelengths of the fastest soil at
+    ``lower_hz`` if set, else the weakest stretch whose estimated reflection of that wave
+    meets ``settings.pml_reflection_tolerance`` (:func:`~fem.fem25d.pml.stretch_length_for_reflection`).
+    """
+    fastest = max(m.p_wave_speed_m_s for m in model.layers)
+    if settings.pml_stretch_wavelengths is not None:
+        stretch = settings.pml_stretch_wavelengths * fastest / lower_hz
+    else:
+        stretch = stretch_length_for_reflection(settings.pml_reflection_tolerance, 2 * math.pi * lower_hz / fastest)
+    return PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
+                                 geometry.pml_thickness_m, stretch)
+
+
 def _solve_band(model: SectionModel, settings: Fem25dSettings, lower: float, upper: float,
                 frequency: np.ndarray, tick=None):
     """One band: mesh, PML, operators, analysis, then every frequency of the band.
@@ -305,8 +322,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     distance = settings.distance_m
 
     section = build_section(geometry, element_size_function(model, settings, upper))
-    pml = PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
-                                geometry.pml_thickness_m, settings.pml_stretch_wavelengths * max(soil_p) / lower)
+    pml = band_pml(model, settings, geometry, lower)
     operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
     solver = make_solver(operators.pattern, settings.solver)
     basis = (ReducedBasis(operators, solver, max_size=settings.reduced_max_size)

@@ -15,20 +15,29 @@ up ``exp(-i q (1 - i) ell)``, whose modulus is ``exp(-sqrt(2) |q| ell sin(pi/4 -
 leaves evanescent waves untouched, and near the branch points ``k ~ k_c`` these reach the fixed
 outer edge of a small domain at low frequency; the real part of the stretch takes care of them.
 
-Why a stretch length in wavelengths. The attenuation depends on ``|q| ell``; choosing
-``ell = n * lambda_P`` (``lambda_P`` the longest soil P wavelength at the band's lowest frequency)
-makes the layer equally absorbing at 1 Hz and at 300 Hz while its thickness stays fixed. The
-stretch is frequency-independent within a band, so the operators are assembled once per band
-(bands of one octave by default: the attenuation varies by a factor 2 within a band).
+How strong a stretch: by the reflection it lets through. A propagating wave crossing the
+layer and back returns with ``|R| = exp(-2 |q| ell)``; the longest wave to absorb is the P wave at
+normal incidence at the band's lowest frequency (``q = k_P``, the fastest soil), so
+:func:`stretch_length_for_reflection` gives the *weakest* stretch whose estimated reflection
+``exp(-2 k_P ell)`` meets a tolerance: ``ell = ln(1 / tol) / (2 k_P)`` (0.37 ``lambda_P`` for 1 %).
+Every other wave of the band (higher frequency, shorter wavelength, or evanescent) loses more.
+Not stronger: at a fixed thickness and element count a stronger stretch makes the field inside
+the layer vary faster than its elements resolve, and the discrete layer reflects what the
+continuous one would absorb. Measured on the lined Turin tunnel at 1-2 Hz against the
+pipe-in-pipe solution (``docs/fem25d.md``): the earlier fixed ``1 lambda_P`` in 4 m and 8
+elements left the far field 5 % low, 0.37 ``lambda_P`` brings it within about 1 %. The stretch is
+frequency-independent within a band, so the operators are assembled once per band (the
+attenuation grows with frequency across the band).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PerfectlyMatchedLayer"]
+__all__ = ["PerfectlyMatchedLayer", "stretch_length_for_reflection"]
 
 
 @dataclass(frozen=True)
@@ -71,3 +80,21 @@ class PerfectlyMatchedLayer:
         s_x = self._factor(x - self.x_start_m)
         s_y = self._factor(np.maximum(y - self.y_top_m, self.y_bottom_m - y))
         return s_x, s_y
+
+
+
+def stretch_length_for_reflection(tolerance: float, wavenumber_rad_m: float) -> float:
+    """The weakest stretch length ``ell`` (m) with ``exp(-2 k ell) <= tolerance`` for the wavenumber ``k``.
+
+    Parameters
+    ----------
+    tolerance : float
+        Largest reflection of the longest wave, in (0, 1).
+    wavenumber_rad_m : float
+        Its wavenumber (rad/m), > 0: the P wavenumber of the fastest soil at the band's lowest frequency.
+    """
+    if not (isinstance(tolerance, (int, float)) and 0 < tolerance < 1):
+        raise ValueError(f"tolerance must be in (0, 1) (reflection coefficient), got {tolerance!r}")
+    if not (isinstance(wavenumber_rad_m, (int, float)) and wavenumber_rad_m > 0 and math.isfinite(wavenumber_rad_m)):
+        raise ValueError(f"wavenumber_rad_m must be a finite number > 0 rad/m, got {wavenumber_rad_m!r}")
+    return math.log(1 / tolerance) / (2 * wavenumber_rad_m)

@@ -45,8 +45,13 @@ class Fem25dSettings:
         Growth of the element size with distance from the lining (m per m).
     pml_thickness_m : float, default: 4.0
         Thickness of the perfectly matched layer (m).
-    pml_stretch_wavelengths : float, default: 1.0
-        Stretch length of the PML in P wavelengths at the band's lowest frequency.
+    pml_stretch_wavelengths : float or None, default: None
+        Stretch length of the PML in P wavelengths at the band's lowest frequency; ``None``
+        chooses the weakest stretch whose estimated reflection of the band's longest wave meets
+        ``pml_reflection_tolerance`` (:func:`fem.fem25d.pml.stretch_length_for_reflection`; 0.37
+        wavelengths for 1 %). A number fixes it (1.0 before issue 12).
+    pml_reflection_tolerance : float, default: 0.01
+        Largest estimated reflection ``exp(-2 k_P ell)`` of the P wave at the band's lowest frequency.
     pml_elements : int, default: 8
         Elements through the PML thickness (at least; finer where the wavelength rule asks).
     study_margin_m : float or None, default: 2.0
@@ -87,7 +92,8 @@ class Fem25dSettings:
     footprint_elements: int = 2
     grading: float = 0.4
     pml_thickness_m: float = 4.0
-    pml_stretch_wavelengths: float = 1.0
+    pml_stretch_wavelengths: float | None = None
+    pml_reflection_tolerance: float = 0.01
     pml_elements: int = 8
     study_margin_m: float | None = 2.0
     band_upper_edges_hz: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0, 60.0, 90.0, 120.0, 150.0,
@@ -111,7 +117,12 @@ class Fem25dSettings:
         _check("footprint_elements", self.footprint_elements, "(elements)", integer=True)
         _check("grading", self.grading, "(m/m)")
         _check("pml_thickness_m", self.pml_thickness_m, "m")
-        _check("pml_stretch_wavelengths", self.pml_stretch_wavelengths, "(P wavelengths)")
+        if self.pml_stretch_wavelengths is not None:
+            _check("pml_stretch_wavelengths", self.pml_stretch_wavelengths, "(P wavelengths)")
+        _check("pml_reflection_tolerance", self.pml_reflection_tolerance, "(reflection coefficient)")
+        if not self.pml_reflection_tolerance < 1:
+            raise ValueError(f"pml_reflection_tolerance must be in (0, 1) (reflection coefficient), "
+                             f"got {self.pml_reflection_tolerance!r}")
         _check("pml_elements", self.pml_elements, "(elements)", integer=True)
         if self.study_margin_m is not None:
             _check("study_margin_m", self.study_margin_m, "m")
