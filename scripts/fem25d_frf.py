@@ -6,6 +6,17 @@ wavenumber (``fem.fem25d``) and transformed to every longitudinal distance; the 
 as ``OUT/fem25d_frf.nc`` (the FRF dataset, netCDF) and ``OUT/fem25d_invert.csv``
 (``frequency_hz,distance_m,receptance_re,receptance_im``, invert, m/N).
 
+Lined-tunnel mode (``--lined``): the site's 2.5D dataset against the semi-analytical pipe-in-pipe
+solution of its lining in a full space (``coupling.lined_tunnel``; the site must have one soil
+layer) at ``--reference-frequencies`` (default 1, 2, 5, 10, 20, 31.5, 50, 63, 80, 100, 125, 160,
+200, 250, 300 Hz, each inside the FE sweep's range), on the invert line and at every receiver:
+``OUT/lined_tunnel.csv`` (``frequency_hz,output,distance_m,fem_re,fem_im,exact_re,exact_im``, m/N)
+and a table of the level differences (dB) per frequency: median and 90th percentile over
+0-``max_distance_m``, and the worst where the exact receptance is above 1e-5 of the driving point.
+
+``--sampling fixed`` runs either mode with the settings before issue 12 (the fixed wavenumber grid
+without error control, the PML stretched 1 P wavelength), for comparison.
+
 Stokes mode (``--stokes``): the same solver on a homogeneous full space without a tunnel
 (rho 2000 kg/m^3, Vs 400 m/s, nu 0.3, hysteretic damping ratio 0.02), load spread over the
 site's pad footprint at the origin, at 31.5, 63 and 125 Hz unless frequencies are given; the
@@ -50,6 +61,14 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--f-step-hz", type=float, default=None, help="frequency step, Hz")
     parser.add_argument("--frequencies", type=str, default=None, help="explicit comma-separated frequencies, Hz (overrides the range)")
     parser.add_argument("--stokes", action="store_true", help="no-tunnel full-space validation against the Stokes solution")
+    parser.add_argument("--lined", action="store_true",
+                        help="lined-tunnel validation against the pipe-in-pipe solution (homogeneous soil)")
+    parser.add_argument("--reference-frequencies", type=str, default="1,2,5,10,20,31.5,50,63,80,100,125,160,200,250,300",
+                        help="--lined: comma-separated frequencies (Hz) of the comparison, each in the sweep; "
+                             "default: %(default)s")
+    parser.add_argument("--sampling", choices=("controlled", "fixed"), default="controlled",
+                        help="wavenumber sampling and PML: error-controlled (default) or the fixed grid and "
+                             "1-wavelength PML stretch used before issue 12")
     parser.add_argument("--max-distance-m", type=float, default=40.0, help="largest longitudinal distance, m; default: %(default)s")
     parser.add_argument("--distance-step-m", type=float, default=0.25, help="distance step, m; default: %(default)s")
     parser.add_argument("--study-margin-m", type=float, default=None,
@@ -150,6 +169,51 @@ def _stokes(args, site: dict, frequency, settings_kw: dict, client) -> None:
     print(f"wrote {args.out / 'stokes25d.csv'}")
 
 
+def _lined(args, site: dict, frequency, frf) -> None:
+    """Compare the dataset ``frf`` with the pipe-in-pipe solution at the reference frequencies."""
+    import numpy as np
+
+    from coupling.lined_tunnel import LinedTunnel, lined_tunnel_soil_frf
+
+    try:
+        reference = np.array([float(v) for v in args.reference_frequencies.split(",") if v.strip()])
+    except ValueError as error:
+        raise SystemExit(f"--reference-frequencies must be comma-separated numbers in Hz, got "
+                         f"{args.reference_frequencies!r}: {error}")
+    index = [int(np.argmin(np.abs(frequency - f))) for f in reference]
+    missing = [f for f, i in zip(reference, index) if abs(frequency[i] - f) > 1e-9 * f]
+    if missing:
+        raise SystemExit(f"--reference-frequencies {missing} Hz are not in the sweep "
+                         f"({frequency[0]:g}-{frequency[-1]:g} Hz): add them or change the range")
+    receivers = {name: tuple(xy) for name, xy in zip(frf.receiver_names, frf.receiver_xy_m)}
+    exact = lined_tunnel_soil_frf(LinedTunnel.from_site(site), reference, frf.distance_m, receivers=receivers,
+                                  progress=not args.no_progress)
+    outputs = [("invert", frf.invert_m_per_n[index], exact.invert_m_per_n)] + [
+        (name, frf.receiver_m_per_n[index, j], exact.receiver_m_per_n[:, j]) for j, name in enumerate(frf.receiver_names)]
+    print("Lined tunnel: 2.5D FEM vs pipe-in-pipe, |20 log10(|H_fem| / |H_exact|)| in dB over "
+          f"0-{frf.distance_m[-1]:g} m (worst: where |H_exact| > 1e-5 of the driving point)")
+    print(f"{'f (Hz)':>8} {'output':>14} {'median':>8} {'p90':>8} {'worst':>8} {'at (m)':>8}")
+    every = []
+    for name, fem, ref in outputs:
+        for i, f in enumerate(reference):
+            level = np.abs(20 * np.log10(np.abs(fem[i]) / np.abs(ref[i])))
+            big = np.abs(ref[i]) > 1e-5 * np.abs(exact.invert_m_per_n[i, 0])
+            worst = int(np.flatnonzero(big)[np.argmax(level[big])])
+            every.append(level)
+            print(f"{f:8g} {name:>14} {np.median(level):8.3f} {np.percentile(level, 90):8.3f} {level[worst]:8.3f} "
+                  f"{frf.distance_m[worst]:8.2f}")
+    every = np.concatenate(every)
+    print(f"all: median {np.median(every):.3f} dB, 90th percentile {np.percentile(every, 90):.3f} dB")
+    args.out.mkdir(parents=True, exist_ok=True)
+    with open(args.out / "lined_tunnel.csv", "w") as handle:
+        handle.write("frequency_hz,output,distance_m,fem_re,fem_im,exact_re,exact_im\n")
+        for name, fem, ref in outputs:
+            for i, f in enumerate(reference):
+                for d, u, e in zip(frf.distance_m, fem[i], ref[i]):
+                    handle.write(f"{f:g},{name},{d:g},{u.real:.8e},{u.imag:.8e},{e.real:.8e},{e.imag:.8e}\n")
+    print(f"wrote {args.out / 'lined_tunnel.csv'}")
+
+
 def _peak_rss_mib() -> float:
     """Peak resident memory of the calling process, MiB (run on each Dask worker too)."""
     import resource
@@ -174,6 +238,8 @@ def _run(args, site: dict, frequency, settings_kw: dict, client) -> None:
     print(f"wavenumbers per frequency: {frf.attrs['wavenumbers_per_frequency']}; sparse factorisations: "
           f"{frf.attrs['factorisations']} ({frf.attrs['wavenumber_solver']})")
     print(f"wrote {args.out / 'fem25d_frf.nc'} and {args.out / 'fem25d_invert.csv'}")
+    if args.lined:
+        _lined(args, site, frequency, frf)
 
 
 def main(argv=None) -> int:
@@ -181,6 +247,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.threads < 1:
         parser.error(f"--threads must be >= 1, got {args.threads}")
+    if args.stokes and args.lined:
+        parser.error("--stokes and --lined are two different validations: choose one")
     if args.workers is not None and args.workers < 0:
         parser.error(f"--workers must be >= 0 (0: no Dask), got {args.workers}")
     for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
@@ -199,6 +267,10 @@ def main(argv=None) -> int:
                        solver=args.solver, wavenumber_solver=args.wavenumber_solver, threads=args.threads)
     if args.study_margin_m is not None:
         settings_kw["study_margin_m"] = args.study_margin_m
+    if args.sampling == "fixed":
+        from fem.fem25d import WavenumberSampling
+
+        settings_kw.update(sampling=WavenumberSampling(max_refinements=0), pml_stretch_wavelengths=1.0)
     from fem.fem25d import Fem25dSettings
 
     edges = Fem25dSettings().band_upper_edges_hz

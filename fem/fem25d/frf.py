@@ -284,14 +284,23 @@ def band_pml(model: SectionModel, settings: Fem25dSettings, geometry: SectionGeo
     """The PML of a band whose lowest frequency is ``lower_hz``.
 
     Its stretch length: ``settings.pml_stretch_wavelengths`` P wavelengths of the fastest soil at
-    ``lower_hz`` if set, else the weakest stretch whose estimated reflection of that wave
-    meets ``settings.pml_reflection_tolerance`` (:func:`~fem.fem25d.pml.stretch_length_for_reflection`).
+    ``lower_hz`` if set; else the weakest stretch whose estimated reflection ``exp(-2 q ell)`` of
+    the least absorbed wave that shapes the FRF meets ``settings.pml_reflection_tolerance``
+    (:func:`~fem.fem25d.pml.stretch_length_for_reflection`). That wave travels nearly along the
+    axis, ``k`` close to the slowest soil's ``k_S``, where its in-section wavenumber ``q`` is
+    smallest: at least ``sqrt(2 xi) k_S`` through the damping, and structure in ``k`` finer than
+    ``1 / max_distance_m`` does not show at the dataset's distances (``|q| >= sqrt(2 k_S / d_max)``
+    there); at low frequency, where ``k_S d_max`` is small, every wave that matters has
+    ``|q| ~ k_S``. So ``q = k_S min(1, max(sqrt(2 xi), sqrt(2 / (k_S d_max))))``.
     """
     fastest = max(m.p_wave_speed_m_s for m in model.layers)
     if settings.pml_stretch_wavelengths is not None:
         stretch = settings.pml_stretch_wavelengths * fastest / lower_hz
     else:
-        stretch = stretch_length_for_reflection(settings.pml_reflection_tolerance, 2 * math.pi * lower_hz / fastest)
+        k_s = 2 * math.pi * lower_hz / min(m.shear_wave_speed_m_s for m in model.layers)
+        xi = max(min(m.damping_ratio for m in model.layers), 0.005)
+        q = k_s * min(1.0, max(math.sqrt(2 * xi), math.sqrt(2 / (k_s * settings.max_distance_m))))
+        stretch = stretch_length_for_reflection(settings.pml_reflection_tolerance, q)
     return PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
                                  geometry.pml_thickness_m, stretch)
 
