@@ -22,7 +22,10 @@ Part 2 (``--full``), the site's full frequency grid (Turin: 1-300 Hz at 1 Hz) by
 
 * **2.5D** (``fem.fem25d.compute_soil_frf``, the settings `fem.soil_model` uses): the whole grid,
   its bands on a local Dask cluster of ``--workers`` single-threaded workers (0: in the variant's
-  own process); timed against the 5-minute goal of issue 7.
+  own process); timed against the 5-minute goal of issue 7. Then the same sweep with the fixed
+  wavenumber grid and PML used before issue 12 (``Fem25dSettings.fixed_sampling``; skip with
+  ``--skip-fixed-sampling``), and the ratio error-controlled / fixed of wall time, CPU time and
+  factorisations, from the same run.
 * **3D** (``fem.sweep.compute_soil_frf``, serial in its process, every band meshed afresh): for
   each band of ``[fem] bands_hz`` the nodes, dofs and peak memory are first estimated from its
   size rule (`mesh.estimate`, `fem.memory`); a band over ``--memory-limit-gb`` is **not run**
@@ -159,13 +162,19 @@ def worker_obvious(site: dict, out: Path, f_max: float, sample: int, memory_gb: 
 
 # ------------------------------------------------------------------------------ part 2 workers
 
-def worker_fem25d(site: dict, frequencies_hz: np.ndarray, workers: int) -> dict:
-    """The 2.5D path on ``frequencies_hz``; ``workers`` Dask workers (0: in this process)."""
+def worker_fem25d(site: dict, frequencies_hz: np.ndarray, workers: int, sampling: str = "controlled") -> dict:
+    """The 2.5D path on ``frequencies_hz``; ``workers`` Dask workers (0: in this process).
+
+    ``sampling="fixed"``: the wavenumber grid and PML before issue 12
+    (`Fem25dSettings.fixed_sampling`), to time the error control against it in the same run.
+    """
     from fem.fem25d import Fem25dSettings, compute_soil_frf
     from fem.settings import FemSettings
 
     site = with_model(site, "fem2.5d")
-    settings = Fem25dSettings(distance_step_m=FemSettings.from_site(site).distance_step_m)  # as fem.soil_model
+    step = FemSettings.from_site(site).distance_step_m  # as fem.soil_model
+    settings = (Fem25dSettings.fixed_sampling(distance_step_m=step) if sampling == "fixed"
+                else Fem25dSettings(distance_step_m=step))
     t0 = time.perf_counter()
     if workers == 0:
         frf = compute_soil_frf(site, frequencies_hz, settings=settings, progress=False)
@@ -183,8 +192,10 @@ def worker_fem25d(site: dict, frequencies_hz: np.ndarray, workers: int) -> dict:
             "peak_gib_workers": sorted(p for p, _ in usage.values()), "workers": workers,
             "frequencies": int(frf.frequency_hz.size), "f_min_hz": float(frf.frequency_hz[0]),
             "f_max_hz": float(frf.frequency_hz[-1]), "bands": json.loads(frf.attrs["timings"]),
-            "model": f"fem2.5d; {frf.attrs['mesh']}; {frf.attrs['factorisations']} factorisations; "
-                     f"distances 0-{frf.max_distance_m:g} m"}
+            "model": f"fem2.5d ({sampling} sampling); {frf.attrs['mesh']}; {frf.attrs['factorisations']} "
+                     f"factorisations; {frf.attrs['wavenumbers_per_frequency']} wavenumbers per frequency; "
+                     f"distances 0-{frf.max_distance_m:g} m",
+            "factorisations": int(frf.attrs["factorisations"]), "sampling": sampling}
 
 
 def worker_fem3d_band(site: dict, band_hz: float, memory_limit_bytes: float) -> dict:
@@ -280,7 +291,8 @@ def compare_paths(bands_3d: list[dict], common_25d: dict) -> dict | None:
             "peak_memory": peak / common_25d["peak_gib"]}
 
 
-def summary_rows(full_25d: dict | None, bands_3d: list[dict], common_25d: dict | None) -> list[dict]:
+def summary_rows(full_25d: dict | None, bands_3d: list[dict], common_25d: dict | None,
+                 fixed_25d: dict | None = None) -> list[dict]:
     """Rows of the part-2 summary table (`SUMMARY_COLUMNS`; empty cells where nothing applies)."""
     def measured(path: str, variant: str, result: dict, **extra) -> dict:
         ok = result.get("status") == "ok"
@@ -296,6 +308,8 @@ def summary_rows(full_25d: dict | None, bands_3d: list[dict], common_25d: dict |
     rows = []
     if full_25d is not None:
         rows.append(measured("2.5D", "full sweep", full_25d))
+    if fixed_25d is not None:
+        rows.append(measured("2.5D", "full sweep, fixed sampling (before issue 12)", fixed_25d))
     for band in bands_3d:
         memory = band["estimated_memory_gb"]
         estimate = dict(frequencies=band["frequencies"], f_min_hz=band["f_min_hz"], f_max_hz=band["f_max_hz"],
@@ -358,7 +372,8 @@ def _worker_main(args: argparse.Namespace, site: dict) -> int:
     elif args.worker == "default":
         info = worker_default(site, args.worker_out, args.f_max_hz)
     elif args.worker == "fem25d":
-        info = worker_fem25d(site, np.asarray(options["frequency_hz"], dtype=float), options["workers"])
+        info = worker_fem25d(site, np.asarray(options["frequency_hz"], dtype=float), options["workers"],
+                             options.get("sampling", "controlled"))
     else:
         info = worker_fem3d_band(site, options["band_hz"], options["memory_limit_bytes"])
     print(json.dumps(info))
@@ -406,6 +421,19 @@ def part2(args: argparse.Namespace, site: dict, report: dict) -> list[dict]:
               f"({full['seconds'] / GOAL_SECONDS:.2f} of it)", flush=True)
     else:
         print(f"2.5D full sweep: {full.get('status')}", flush=True)
+    fixed = None
+    if not args.skip_fixed_sampling:
+        fixed = _run_worker("fem25d", args, frequency_hz=frequencies.tolist(), workers=args.workers, sampling="fixed")
+        if fixed.get("status") == "ok" and full.get("status") == "ok":
+            print(f"2.5D full sweep, fixed sampling before issue 12 ({where}): {fixed['seconds']:.1f} s wall, "
+                  f"{fixed['cpu_s']:.0f} s CPU, {fixed['factorisations']} factorisations; error-controlled / fixed: "
+                  f"wall {full['seconds'] / fixed['seconds']:.2f}x, CPU {full['cpu_s'] / fixed['cpu_s']:.2f}x, "
+                  f"factorisations {full['factorisations'] / fixed['factorisations']:.2f}x", flush=True)
+            report["ratio_controlled_over_fixed"] = {"wall": full["seconds"] / fixed["seconds"],
+                                                     "cpu": full["cpu_s"] / fixed["cpu_s"],
+                                                     "factorisations": full["factorisations"] / fixed["factorisations"]}
+        else:
+            print(f"2.5D full sweep, fixed sampling: {fixed.get('status')}", flush=True)
 
     bands = plan_3d_bands(site, limit)
     print(f"3D bands (estimated before meshing; memory limit {limit / 1e9:.1f} GB):", flush=True)
@@ -442,9 +470,9 @@ def part2(args: argparse.Namespace, site: dict, report: dict) -> list[dict]:
             report["ratio_3d_over_25d"] = ratios
     else:
         print("ratio 3D / 2.5D: no 3D band ran, so no frequency was computed by both", flush=True)
-    report.update(full_25d=full, bands_3d=bands, common_25d=common, memory_limit_gb=limit / 1e9,
+    report.update(full_25d=full, fixed_25d=fixed, bands_3d=bands, common_25d=common, memory_limit_gb=limit / 1e9,
                   goal_s=GOAL_SECONDS)
-    return summary_rows(full, bands, common)
+    return summary_rows(full, bands, common, fixed)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -460,6 +488,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="wall-time limit of the obvious way's process, s (default: %(default)s)")
     parser.add_argument("--full", action="store_true", help="part 2: the full sweep by the 2.5D and 3D paths")
     parser.add_argument("--skip-part1", action="store_true", help="only part 2")
+    parser.add_argument("--skip-fixed-sampling", action="store_true",
+                        help="part 2: do not run the 2.5D sweep a second time with the fixed wavenumber grid and "
+                             "PML of before issue 12 (the cost comparison of the error control)")
     parser.add_argument("--skip-3d", action="store_true",
                         help="part 2: estimate the 3D bands but run none of them (and so no ratio)")
     parser.add_argument("--workers", type=int, default=None,

@@ -268,9 +268,10 @@ def main(argv=None) -> int:
     if args.study_margin_m is not None:
         settings_kw["study_margin_m"] = args.study_margin_m
     if args.sampling == "fixed":
-        from fem.fem25d import WavenumberSampling
+        from fem.fem25d import Fem25dSettings
 
-        settings_kw.update(sampling=WavenumberSampling(max_refinements=0), pml_stretch_wavelengths=1.0)
+        fixed = Fem25dSettings.fixed_sampling()
+        settings_kw.update(sampling=fixed.sampling, pml_stretch_wavelengths=fixed.pml_stretch_wavelengths)
     from fem.fem25d import Fem25dSettings
 
     edges = Fem25dSettings().band_upper_edges_hz

@@ -144,6 +144,15 @@ class Fem25dSettings:
         _check("max_distance_m", self.max_distance_m, "m")
         _check("distance_step_m", self.distance_step_m, "m")
 
+    @classmethod
+    def fixed_sampling(cls, **overrides) -> Fem25dSettings:
+        """The settings before issue 12, for comparison: the fixed wavenumber grid without error
+        control (``max_refinements = 0``) and the PML stretched one P wavelength; ``overrides``
+        as for the constructor."""
+        overrides.setdefault("sampling", WavenumberSampling(max_refinements=0))
+        overrides.setdefault("pml_stretch_wavelengths", 1.0)
+        return cls(**overrides)
+
     @property
     def distance_m(self) -> np.ndarray:
         """The distance grid ``0, step, ..., max_distance_m`` (m)."""
