@@ -124,8 +124,13 @@ def plot_spectra(path, series: Sequence[tuple[str, np.ndarray, np.ndarray]], *, 
 
 
 def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, title: str,
-                     ylabel: str = "velocity level (dB re 1e-9 m/s)") -> Path:
-    """One-third-octave band levels as grouped bars over the nominal band centres."""
+                     ylabel: str = "velocity level (dB re 1e-9 m/s)",
+                     limits: Mapping[str, np.ndarray] | None = None) -> Path:
+    """One-third-octave band levels as grouped bars over the nominal band centres.
+
+    ``limits`` (label -> level per band, NaN where a criterion does not apply) are drawn as
+    dashed steps over the bars: the criterion curves of `coupling.assessment`.
+    """
     plt = _pyplot()
     nominal = np.asarray(nominal_hz)
     fig, ax = plt.subplots(figsize=(9, 4.5))
@@ -137,9 +142,13 @@ def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, titl
     ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
+    for label, curve in (limits or {}).items():
+        ax.step(x, np.asarray(curve, dtype=float), where="mid", ls="--", lw=1.5, label=label)
     finite = np.concatenate([np.asarray(v)[np.isfinite(v)] for v in series.values()])
     if finite.size:
-        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 5)
+        top = max([finite.max()] + [np.nanmax(c) for c in (limits or {}).values()
+                                    if np.isfinite(c).any()])
+        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), top + 5)
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import assessment as _assessment
 from . import metrics as _metrics
 from ._atomic import atomic_path, write_manifest
 from . import timehistory
@@ -406,8 +407,12 @@ def write_netcdf(path, prediction: PredictionResult, *,
 
 def write_figures(prediction: PredictionResult, out_dir, *,
                   measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
-                  hooks: Sequence[FigureHook] = ()) -> list[tuple[str, Path]]:
-    """Write the PNG figures; return ``(caption, path relative to out_dir)`` pairs."""
+                  hooks: Sequence[FigureHook] = (), assessment=None) -> list[tuple[str, Path]]:
+    """Write the PNG figures; return ``(caption, path relative to out_dir)`` pairs.
+
+    With an ``assessment`` (`coupling.assessment.Assessment`) the band-level figures draw its
+    criterion curves.
+    """
     from . import plots
 
     out = Path(out_dir)
@@ -474,9 +479,22 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     figs.append(("Velocity amplitude spectrum (paper Fig. 4b)", plots.plot_spectra(
         out / "velocity_spectrum.png", spectra, title=f"{title}: velocity spectrum",
         f_max_hz=float(f[-1]))))
-    figs.append(("One-third-octave velocity levels", plots.plot_band_levels(
+    limits = None
+    if assessment is not None:
+        limits = _assessment.band_limit_curves_db(assessment.settings, p.metrics[receiver].bands.nominal_hz)
+    figs.append(("One-third-octave velocity levels (dashed: the FTA detailed-analysis limits, "
+                 "which apply to the 1 s maxima of the assessment figure)", plots.plot_band_levels(
         out / "third_octave_levels.png", p.metrics[receiver].bands.nominal_hz, levels,
-        title=f"{title}: one-third-octave band levels (record averages)")))
+        title=f"{title}: one-third-octave band levels (record averages)", limits=limits)))
+    if assessment is not None:
+        shift = 20 * np.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
+        maxima = {f"{name}, max 1 s band level": m.band_lv_max_slow_vdb + shift
+                  for name, m in assessment.metrics.items()}
+        if maxima:
+            figs.append(("Assessment: maximum 1 s running RMS per one-third-octave band (FTA L_v) "
+                         "and the criterion curves", plots.plot_band_levels(
+                out / "assessment_band_levels.png", p.metrics[receiver].bands.nominal_hz, maxima,
+                title="Band velocity levels, maximum slow (1 s) running RMS", limits=limits)))
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
     for hook in hooks:
@@ -514,8 +532,8 @@ def assumptions(prediction: PredictionResult) -> list[str]:
 
 def write_report(prediction: PredictionResult, out_dir, *, figures, files,
                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
-                 title: str | None = None) -> Path:
-    """Write ``report.md`` for a prediction."""
+                 title: str | None = None, assessment=None) -> Path:
+    """Write ``report.md`` for a prediction (with an "Assessment" section if given one)."""
     from .report import ReportContent, write_report as _write
 
     p = prediction
@@ -540,8 +558,15 @@ def write_report(prediction: PredictionResult, out_dir, *, figures, files,
         band_levels_db=levels,
         figures=[(c, str(path)) for c, path in figures],
         files=[(d, str(path)) for d, path in files],
-        notes=notes)
+        notes=notes,
+        sections=_assessment_sections(assessment))
     return _write(Path(out_dir) / "report.md", content)
+
+
+def _assessment_sections(assessment) -> tuple[tuple[str, str], ...]:
+    if assessment is None:
+        return ()
+    return (("Assessment", _assessment.report_section(assessment)),)
 
 
 def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured=None,
@@ -583,8 +608,13 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
         pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s,
                                                      measured.sample_rate_hz))
     files = write_data(prediction, out_dir, measured=pair)
-    figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks) if figures else []
-    report = write_report(prediction, out_dir, figures=figs, files=files, measured=pair)
+    assessed = _assessment.assess(prediction, base_dir=base_dir)
+    files += [(d, Path(os.path.relpath(path, out_dir)))
+              for d, path in _assessment.write_assessment(assessed, out_dir)]
+    figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks,
+                         assessment=assessed) if figures else []
+    report = write_report(prediction, out_dir, figures=figs, files=files, measured=pair,
+                          assessment=assessed)
     out = Path(out_dir)
     write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
     return prediction

@@ -55,6 +55,8 @@ class ReportContent:
         Free paragraphs (warnings raised by the run, provenance of the soil FRF).
     incomplete_bands_hz : sequence of float, default: ()
         Nominal centres of bands that reach beyond the predicted frequency range (marked *).
+    sections : sequence of (title, markdown), default: ()
+        Further sections after the results, e.g. ``("Assessment", ...)`` of `coupling.assessment`.
     """
 
     title: str
@@ -67,6 +69,7 @@ class ReportContent:
     files: Sequence[tuple[str, str]]
     notes: Sequence[str] = field(default_factory=tuple)
     incomplete_bands_hz: Sequence[float] = field(default_factory=tuple)
+    sections: Sequence[tuple[str, str]] = field(default_factory=tuple)
 
 
 def write_report(path, content: ReportContent) -> Path:
@@ -104,6 +107,8 @@ def write_report(path, content: ReportContent) -> Path:
         if marked:
             out += ["\\* the band reaches beyond the predicted frequency range: the predicted "
                     "level is a lower bound.", ""]
+    for section_title, body in content.sections:
+        out += [f"## {section_title}", "", body, ""]
     if content.figures:
         out += ["## Figures", ""]
         for caption, rel in content.figures:

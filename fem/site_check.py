@@ -44,7 +44,8 @@ __all__ = ["SECTIONS", "BandEstimate", "SiteCheck", "SiteError", "check_site"]
 #: Top-level keys of a site file and the package that reads each.
 SECTIONS = {"name": "coupling", "operation": "coupling", "vehicle": "coupling", "train": "coupling",
             "rail": "coupling", "roughness": "coupling", "prediction": "coupling", "tunnel": "mesh",
-            "soil": "mesh", "model": "mesh", "mesh": "mesh", "fem": "fem", "receivers": "mesh, coupling"}
+            "soil": "mesh", "model": "mesh", "mesh": "mesh", "fem": "fem", "receivers": "mesh, coupling",
+            "assessment": "coupling"}
 
 _LOCATION_TOLERANCE_M = 1e-3
 
