@@ -452,9 +452,10 @@ class ReceiverMetrics:
 
 @dataclass(frozen=True)
 class Check:
-    """One metric against one limit."""
+    """One metric against one limit; ``key`` is a short name (``"din4150_a_u"``) for columns."""
 
     receiver: str
+    key: str
     standard: str
     quantity: str
     period: str
@@ -527,8 +528,8 @@ def receiver_metrics(name: str, velocity_m_s, sample_rate_hz: float, settings: A
 def _checks_of(m: ReceiverMetrics, s: AssessmentSettings) -> list[Check]:
     out: list[Check] = []
 
-    def add(c: criteria.Criterion, quantity: str, period: str, value: float) -> Check:
-        check = Check(m.receiver, c.standard, quantity, period, float(value), c.limit, c.unit,
+    def add(key: str, c: criteria.Criterion, quantity: str, period: str, value: float) -> Check:
+        check = Check(m.receiver, key, c.standard, quantity, period, float(value), c.limit, c.unit,
                       _margin(value, c.limit, c.level), bool(value <= c.limit), c.source)
         out.append(check)
         return check
@@ -536,30 +537,30 @@ def _checks_of(m: ReceiverMetrics, s: AssessmentSettings) -> list[Check]:
     if "fta" in s.standards:
         events = criteria.fta_event_frequency(s.passages_day + s.passages_night)
         c = criteria.lookup("fta", "gbv_vdb", s.fta_category, events=events)
-        add(c, f"GBV L_v max 1 s ({events} events)", "any", m.lv_max_slow_vdb)
+        add("fta_gbv", c, f"GBV L_v max 1 s ({events} events)", "any", m.lv_max_slow_vdb)
         if s.fta_category != "category_1":
             c = criteria.lookup("fta", "gbn_dba", s.fta_category, events=events)
-            add(c, f"GBN L_A, K_rad {s.radiation_factor_db:+g} dB ({events} events)", "any", m.gbn_dba)
+            add("fta_gbn", c, f"GBN L_A, K_rad {s.radiation_factor_db:+g} dB ({events} events)", "any", m.gbn_dba)
         in_range = (m.band_nominal_hz >= 8.0) & (m.band_nominal_hz <= 80.0) & np.isfinite(m.band_lv_max_slow_vdb)
         if in_range.any():
             worst = float(np.max(m.band_lv_max_slow_vdb[in_range]))
             band = m.band_nominal_hz[in_range][np.argmax(m.band_lv_max_slow_vdb[in_range])]
             for period in criteria.PERIODS:
                 c = criteria.lookup("fta", "band_lv_vdb", s.fta_detailed_use, period)
-                add(c, f"max band L_v 8-80 Hz ({band:g} Hz band)", period, worst)
+                add("fta_band_lv", c, f"max band L_v 8-80 Hz ({band:g} Hz band)", period, worst)
     if "din4150" in s.standards:
         for period in criteria.PERIODS:
             a_u = criteria.lookup("din4150", "kb_a_u", s.din4150_area, period)
             a_o = criteria.lookup("din4150", "kb_a_o", s.din4150_area, period)
             a_r = criteria.lookup("din4150", "kb_a_r", s.din4150_area, period)
             ftr = m.kb_ftr_day_mm_s if period == "day" else m.kb_ftr_night_mm_s
-            below_u = add(a_u, "KB_Fmax <= A_u", period, m.kb_fmax_mm_s)
-            below_o = add(a_o, "KB_Fmax <= A_o", period, m.kb_fmax_mm_s)
-            below_r = add(a_r, "KB_FTr <= A_r", period, ftr)
+            below_u = add("din4150_a_u", a_u, "KB_Fmax <= A_u", period, m.kb_fmax_mm_s)
+            below_o = add("din4150_a_o", a_o, "KB_Fmax <= A_o", period, m.kb_fmax_mm_s)
+            below_r = add("din4150_a_r", a_r, "KB_FTr <= A_r", period, ftr)
             # DIN 4150-2 6.5: met if KB_Fmax <= A_u, or if KB_Fmax <= A_o and KB_FTr <= A_r
             met = below_u.passed or (below_o.passed and below_r.passed)
             margin = max(below_u.margin_db, min(below_o.margin_db, below_r.margin_db))
-            out.append(Check(m.receiver, "din4150", "verdict: KB_Fmax <= A_u, or KB_Fmax <= A_o "
+            out.append(Check(m.receiver, "din4150_verdict", "din4150", "verdict: KB_Fmax <= A_u, or KB_Fmax <= A_o "
                              "and KB_FTr <= A_r", period, math.nan, math.nan, "KB (mm/s)", margin,
                              bool(met), a_u.source))
     if "uni9614" in s.standards:
@@ -567,13 +568,13 @@ def _checks_of(m: ReceiverMetrics, s: AssessmentSettings) -> list[Check]:
                    if c.standard == "uni9614" and c.use == s.uni9614_use]
         for period in periods:
             c = criteria.lookup("uni9614", "v_sor_mm_s2", s.uni9614_use, period)
-            add(c, "V_sor = a_w,95 (W_m, slow)", period, m.uni9614_v_sor_mm_s2)
+            add("uni9614_v_sor", c, "V_sor = a_w,95 (W_m, slow)", period, m.uni9614_v_sor_mm_s2)
     if "bs6472" in s.standards:
         for period in criteria.PERIODS:
             c = criteria.lookup("bs6472", "vdv_m_s1_75", s.bs6472_use, period)
             value = m.wb_vdv_day_m_s1_75 if period == "day" else m.wb_vdv_night_m_s1_75
             n = s.passages_day if period == "day" else s.passages_night
-            add(c, f"VDV_b,{period} ({n} passages)", period, value)
+            add("bs6472_vdv", c, f"VDV_b,{period} ({n} passages)", period, value)
     return out
 
 

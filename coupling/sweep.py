@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from . import assessment
 from ._atomic import atomic_path, write_manifest
 
 logger = logging.getLogger(__name__)
@@ -311,11 +312,14 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
     _write(out / "band_levels.csv", header, columns)
     header = ["band_nominal_hz"] + [f"{study.key}={v}_insertion_gain_db" for v in study.values]
     _write(out / "insertion_gain.csv", header, [bands.nominal_hz, *gains])
+    rows = [{**m.summary(), **assessment_columns(r, receiver, base_dir=base_dir)}
+            for r, m in zip(results, metrics)]
     with atomic_path(out / "sweep.csv") as temporary, temporary.open("w") as handle:
-        names = list(metrics[0].summary())
+        names = list(dict.fromkeys(k for row in rows for k in row))
         handle.write(f"{study.key}," + ",".join(names) + "\n")
-        for value, m in zip(study.values, metrics):
-            handle.write(f"{value}," + ",".join(f"{x:.6g}" for x in m.summary().values()) + "\n")
+        for value, row in zip(study.values, rows):
+            handle.write(f"{value}," + ",".join(f"{row.get(n, float('nan')):.6g}" for n in names)
+                         + "\n")
     figs = []
     if figures:
         from . import plots
@@ -340,6 +344,23 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
     write_manifest(out, [out / name for name in ("band_levels.csv", "insertion_gain.csv", "sweep.csv")]
                    + [path for _, path in figs] + [report])
     return results
+
+
+def assessment_columns(result, receiver: str, *, base_dir=".") -> dict[str, float]:
+    """The assessment metrics of ``receiver`` and the margin of each check, for ``sweep.csv``.
+
+    Keys: the metric names of `coupling.assessment.ReceiverMetrics.summary` and
+    ``margin_db_<check key>_<period>`` (dB, positive: below the limit), so a mitigation
+    study reads as a change in margin.
+    """
+    assessed = assessment.assess(result, base_dir=base_dir)
+    if receiver not in assessed.metrics:
+        return {}
+    columns = dict(assessed.metrics[receiver].summary())
+    for c in assessed.checks:
+        if c.receiver == receiver:
+            columns[f"margin_db_{c.key}_{c.period}"] = c.margin_db
+    return columns
 
 
 def _predict_value(variant: dict, soil, soil_for, *, base_dir, duration_s, progress):
