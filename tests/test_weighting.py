@@ -1,0 +1,98 @@
+"""Frequency weightings against their standards' tables, their definitions, tones and running RMS."""
+
+import math
+
+import numpy as np
+import pytest
+
+from coupling import metrics, weighting
+from coupling.weighting import KB, W_B, W_D, W_K, W_M
+
+# ISO 2631-1:1997 Table 3 (principal frequency weightings, band limiting included), factor x 1000
+# at the nominal one-third-octave centres 0.1-80 Hz. Typed from the standard's table.
+# W_d at 10 Hz reads 212 in one public copy we compared with; the standard's formula and its
+# neighbours (253 at 8 Hz, 161 at 12.5 Hz) give 202 (-13.89 dB), the value typed here.
+ISO_NOMINAL_HZ = [0.1, 0.125, 0.16, 0.2, 0.25, 0.315, 0.4, 0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0,
+                  2.5, 3.15, 4.0, 5.0, 6.3, 8.0, 10.0, 12.5, 16.0, 20.0, 25.0, 31.5, 40.0, 50.0,
+                  63.0, 80.0]
+ISO_2631_1_TABLE_3_WK = [31.2, 48.6, 79.0, 121, 182, 263, 352, 418, 459, 477, 482, 484, 494, 531,
+                         631, 804, 967, 1039, 1054, 1036, 988, 902, 768, 636, 513, 405, 314, 246,
+                         186, 132]
+ISO_2631_1_TABLE_3_WD = [62.4, 97.3, 158, 243, 365, 530, 713, 853, 944, 992, 1011, 1008, 968, 890,
+                         776, 642, 512, 409, 323, 253, 202, 161, 125, 100, 80.0, 63.2, 49.4, 38.8,
+                         29.5, 21.1]
+
+
+@pytest.mark.parametrize("w, table", [(W_K, ISO_2631_1_TABLE_3_WK), (W_D, ISO_2631_1_TABLE_3_WD)])
+def test_iso_2631_1_table_3_within_0_1_db(w, table):
+    expected_db = 20 * np.log10(np.array(table) / 1000.0)
+    assert np.max(np.abs(w.gain_db(ISO_NOMINAL_HZ) - expected_db)) < 0.1
+
+
+def _definition(w, f):
+    """The standard's four factors evaluated directly in complex arithmetic (not via polynomials)."""
+    s = 2j * np.pi * np.asarray(f, float)
+    h = np.ones_like(s)
+    if w.highpass_hz is not None:
+        w1 = 2 * np.pi * w.highpass_hz
+        h *= 1 / (1 + math.sqrt(2) * w1 / s + (w1 / s) ** 2) if w.highpass_order == 2 else 1 / (1 + w1 / s)
+    if w.lowpass_hz is not None:
+        w2 = 2 * np.pi * w.lowpass_hz
+        h *= 1 / (1 + math.sqrt(2) * s / w2 + (s / w2) ** 2)
+    if w.transition_f4_hz is not None:
+        w3, w4 = 2 * np.pi * w.transition_f3_hz, 2 * np.pi * w.transition_f4_hz
+        h *= (1 + s / w3) / (1 + s / (w.transition_q4 * w4) + (s / w4) ** 2)
+    if w.step_f5_hz is not None:
+        w5, w6 = 2 * np.pi * w.step_f5_hz, 2 * np.pi * w.step_f6_hz
+        h *= ((1 + s / (w.step_q5 * w5) + (s / w5) ** 2) / (1 + s / (w.step_q6 * w6) + (s / w6) ** 2)
+              * (w5 / w6) ** 2)
+    return h
+
+
+@pytest.mark.parametrize("w", [W_K, W_D, W_B, W_M, KB])
+def test_transfer_equals_the_definition(w):
+    f = np.logspace(-1, np.log10(400), 200)
+    assert np.allclose(w.transfer(f), _definition(w, f), rtol=1e-10, atol=0)
+
+
+def test_closed_forms_of_kb_and_wm():
+    f = metrics.third_octave_bands()[1]
+    # DIN 4150-2: |H_KB| = 1 / sqrt(1 + (5.6/f)^2)
+    assert np.allclose(KB.magnitude(f), 1 / np.sqrt(1 + (5.6 / f) ** 2), rtol=1e-12)
+    assert KB.magnitude([5.6])[0] == pytest.approx(1 / math.sqrt(2), rel=1e-12)
+    # ISO 2631-2 W_m: Q4 = 0.5 and f3 = f4 reduce the transition to 1 / (1 + s/w3)
+    band = 1 / np.sqrt(1 + (0.7943 / f) ** 4) / np.sqrt(1 + (f / 100.0) ** 4)
+    assert np.allclose(W_M.magnitude(f), band / np.sqrt(1 + (f / 5.684) ** 2), rtol=1e-10)
+
+
+@pytest.mark.parametrize("w, f_hz", [(W_K, 6.25), (W_M, 16.0), (W_B, 31.25), (KB, 5.625)])
+def test_tone_response_is_magnitude_and_phase(w, f_hz):
+    fs, duration = 512.0, 16.0
+    t = np.arange(int(duration * fs)) / fs
+    out = w.apply(np.sin(2 * np.pi * f_hz * t), fs)
+    h = w.transfer([f_hz])[0]
+    steady = t > w.settle_s / 2
+    expected = abs(h) * np.sin(2 * np.pi * f_hz * t + np.angle(h))
+    # the analog H sampled on the DFT grid is causal up to a pre-echo of ~1e-5 at the record end
+    assert np.max(np.abs(out[steady] - expected[steady])) < 1e-4
+
+
+@pytest.mark.parametrize("w, f_hz", [(W_K, 8.0), (W_M, 31.5), (W_D, 2.0)])
+def test_running_rms_of_a_weighted_tone_converges_to_weight_times_rms(w, f_hz):
+    fs, amplitude = 512.0, 0.02
+    t = np.arange(int(40 * fs)) / fs
+    out = w.apply(amplitude * np.sin(2 * np.pi * f_hz * t), fs)
+    rms = metrics.running_rms(out, fs, time_constant_s=1.0)
+    late = rms[t > 30.0]
+    assert late.mean() == pytest.approx(w.magnitude([f_hz])[0] * amplitude / math.sqrt(2), rel=2e-3)
+
+
+def test_bad_inputs_are_refused():
+    with pytest.raises(ValueError, match="weighting must be one of"):
+        weighting.weighting("W_x")
+    with pytest.raises(ValueError, match="sample_rate_hz"):
+        W_K.apply(np.zeros(10), 0.0)
+    with pytest.raises(ValueError, match="NaN"):
+        W_K.apply(np.array([0.0, np.nan]), 100.0)
+    with pytest.raises(ValueError, match="frequency_hz"):
+        W_K.transfer([-1.0])
