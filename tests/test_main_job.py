@@ -144,6 +144,15 @@ def test_roughness_sweep_gives_sqrt_a_scaling(tmp_path):
     np.testing.assert_allclose(gains[resolved, 1], 0.0, atol=1e-12)
     np.testing.assert_allclose(gains[resolved, 2], 10 * np.log10(4.0), atol=1e-9)
     assert "Insertion gain" in (out / "sweep_roughness_sncf_a" / "report.md").read_text()
+    # the assessment margins in sweep.csv: 4 x A is +6.02 dB of response, -6.02 dB of margin
+    with open(out / "sweep_roughness_sncf_a" / "sweep.csv", newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    linear = [k for k in rows[0] if k.startswith("margin_db_") and "a_r" not in k
+              and "verdict" not in k and np.isfinite(float(rows[0][k]))]
+    assert any("uni9614_v_sor" in k for k in linear) and any("bs6472_vdv" in k for k in linear)
+    for key in linear:
+        change = float(rows[1][key]) - float(rows[0][key])
+        assert change == pytest.approx(-10 * np.log10(4.0), abs=1e-3), key
 
 
 @pytest.mark.parametrize("argv,message", [
@@ -212,3 +221,36 @@ def test_auto_soil_uses_a_shipped_fem_dataset_only_when_its_hash_matches(tmp_pat
             assert predict_site._cached_fem_frf(site) == expected
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_assessment_section_and_files(run):
+    """The report's Assessment section, the checks CSV and the per-receiver metrics CSV agree,
+    and the metrics follow from the written velocity history."""
+    from coupling import assessment
+
+    out, _, _ = run
+    report = (out / "report.md").read_text()
+    section = report.split("## Assessment", 1)[1].split("\n## ", 1)[0]
+    assert "| receiver | standard | quantity | period | value | limit | unit | margin_db | verdict |" in section
+    with open(out / "assessment.csv", newline="") as stream:
+        checks = list(csv.DictReader(stream))
+    assert {c["standard"] for c in checks} == {"uni9614", "fta", "din4150", "bs6472"}
+    for c in checks:
+        assert f"| {c['quantity']} |" in section
+        value, limit, margin = (float(c[k]) for k in ("value", "limit", "margin_db"))
+        if not (np.isfinite(value) and np.isfinite(margin)):
+            continue
+        expected = limit - value if "dB" in c["unit"] else 20 * np.log10(limit / value)
+        assert margin == pytest.approx(expected, abs=1e-3)
+        assert (c["verdict"] == "pass") == (value <= limit)
+    with open(out / "assessment_invert_sensor.csv", newline="") as stream:
+        written = {row["metric"]: float(row["value"]) for row in csv.DictReader(stream)}
+    header, data = _read(out / "time_history.csv")
+    settings = assessment.AssessmentSettings.from_site(predict_site.load_site(out.parent / "small.toml"))
+    fs = 1 / (data[1, 0] - data[0, 0])
+    again = assessment.receiver_metrics("invert_sensor", data[:, header.index("invert_sensor_velocity_m_s")],
+                                        fs, settings).summary()
+    for key in ("lv_max_slow_vdb", "gbn_dba"):
+        assert written[key] == pytest.approx(again[key], abs=1e-3)
+    for key in ("uni9614_v_sor_mm_s2", "wb_vdv_day_m_s1_75", "kb_fmax_mm_s"):
+        assert written[key] == pytest.approx(again[key], rel=1e-4)
