@@ -23,11 +23,13 @@ receiver: the invert, the ground surface, a building foundation. For each assess
      residual vibration to subtract);
    - ground-borne noise: L_A = 10 log10 sum_i 10^((L_v,i + K_rad + A_i)/10), L_v,i the band
      velocity levels of the floor (VdB re 1 micro-in/s), K_rad the radiation factor (default 0 dB,
-     FTA 2018 6.5 for a typical room) and A_i the IEC 61672-1 A-weighting at the band centre.
+     FTA 2018 6.5 for a typical room; docs/assessment.md gives the reason) and A_i the IEC 61672-1
+     A-weighting at the band centre.
 3. **Checks** (`Check`): each metric against the criteria the site's ``[assessment]`` names
    (`coupling.criteria`), with the margin in dB (positive: below the limit).
 
-The acceleration is the time derivative of the passage's velocity, taken in one place
+The acceleration is the passage's own (``Passage.acceleration_m_s2``, with the convective term)
+when it has one, else the time derivative of its velocity, taken in one place
 (`_acceleration_m_s2`).
 """
 
@@ -393,10 +395,10 @@ def _vdb(rms_m_s) -> np.ndarray:
 
 
 def _acceleration_m_s2(velocity_m_s, sample_rate_hz: float) -> np.ndarray:
-    """TEMPORARY: the acceleration as the spectral derivative of the velocity record.
+    """The acceleration as the spectral derivative of a velocity record without its own.
 
-    The only place the assessment differentiates; to be replaced by the passage's own
-    acceleration history (with the convective term) once `coupling.timehistory` provides it.
+    The only place the assessment differentiates; a passage that carries
+    ``acceleration_m_s2`` (with the convective term, `coupling.timehistory`) is used as it is.
     The synthesised record starts and ends quiet, so the periodic derivative ``i 2 pi f V(f)`` is
     exact on its harmonics.
     """

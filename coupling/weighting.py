@@ -23,7 +23,8 @@ analog transfer function at the bin frequencies, after zero padding by ``settle_
 the slowest pole needs to decay by e^-40): this is the causal, linear convolution with the
 analog impulse response, without the frequency warping of a bilinear (digital) design, so a
 tone is weighted by exactly ``|H(f)|`` with phase ``arg H(f)`` at any sample rate above twice
-the content.
+the content. The analog response sampled on the DFT grid is causal to about 1e-5 of the signal
+(a small pre-echo at the record end).
 """
 
 from __future__ import annotations
