@@ -598,6 +598,8 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     -------
     PredictionResult
     """
+    criteria = _assessment.AssessmentSettings.from_site(site)  # bad [assessment]: fail before work
+    criteria.transfer(base_dir=base_dir)
     prediction = predict(site, soil, base_dir=base_dir, frequency_hz=frequency_hz,
                          duration_s=duration_s, position_step_m=position_step_m,
                          progress=progress)
@@ -608,7 +610,7 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
         pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s,
                                                      measured.sample_rate_hz))
     files = write_data(prediction, out_dir, measured=pair)
-    assessed = _assessment.assess(prediction, base_dir=base_dir)
+    assessed = _assessment.assess(prediction, criteria, base_dir=base_dir)
     files += [(d, Path(os.path.relpath(path, out_dir)))
               for d, path in _assessment.write_assessment(assessed, out_dir)]
     figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks,

@@ -340,7 +340,7 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
             out / "sweep_insertion_gain.png", bands.nominal_hz, dict(zip(labels[1:], gains[1:])),
             title=f"Insertion gain against {labels[0]} (positive: more vibration)",
             ylabel="insertion gain (dB)")))
-    report = _sweep_report(out, study, results, receiver, levels, figs)
+    report = _sweep_report(out, study, results, receiver, levels, figs, rows)
     write_manifest(out, [out / name for name in ("band_levels.csv", "insertion_gain.csv", "sweep.csv")]
                    + [path for _, path in figs] + [report])
     return results
@@ -377,7 +377,7 @@ def _write(path, header, columns) -> None:
                    comments="", fmt="%.9g")
 
 
-def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs) -> Path:
+def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs, rows) -> Path:
     from .report import ReportContent, write_report
 
     first = results[0]
@@ -388,12 +388,11 @@ def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs) -> Pa
                      "realisation, so the differences come from the swept setting only.",
                      "Insertion gain = band level of a value minus that of the first value, dB; "
                      "positive where the value gives more vibration."],
-        metrics={label: r.metrics[receiver].summary() for label, r in zip(study.labels(),
-                                                                          results)},
+        metrics=dict(zip(study.labels(), rows)),
         bands_nominal_hz=first.metrics[receiver].bands.nominal_hz,
         band_levels_db=dict(zip(study.labels(), levels)),
         figures=[(c, os.path.relpath(p, out)) for c, p in figs],
-        files=[("scalar metrics per value", "sweep.csv"),
+        files=[("scalar metrics, assessment metrics and margins (dB) per value", "sweep.csv"),
                ("band levels per value, dB re 1e-9 m/s", "band_levels.csv"),
                ("insertion gain per band against the first value, dB", "insertion_gain.csv")],
         notes=[f"Base site `{first.site.get('name', '?')}`; values {list(study.values)}; the "

@@ -112,6 +112,7 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
     """
     import mesh
     from coupling.coupled import SoilRangeWarning, check_pad_window, soil_range_message
+    from coupling.assessment import AssessmentSettings
     from coupling.site import CouplingSite
 
     problems: list[str] = []
@@ -138,6 +139,8 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
             problems.append(f"unknown key {key!r} in site section [fem]"
                             + (f" (did you mean {near[0]!r}?)" if near else "") + f"; allowed: {sorted(known)}")
     coupling = parse(lambda: CouplingSite.from_site(site, base_dir=base_dir))
+    # [assessment] (coupling.assessment): criteria names, traffic, building transfer file
+    parse(lambda: AssessmentSettings.from_site(site).transfer(base_dir=base_dir))
     domain = parse(lambda: mesh.TunnelDomain.from_site(site))
     settings = parse(lambda: mesh.MeshSettings.from_site(site))
     receivers = parse(lambda: mesh.receivers_from_site(site))

@@ -96,3 +96,23 @@ def test_bad_inputs_are_refused():
         W_K.apply(np.array([0.0, np.nan]), 100.0)
     with pytest.raises(ValueError, match="frequency_hz"):
         W_K.transfer([-1.0])
+
+
+@pytest.mark.parametrize("w", [W_M, W_K, KB])
+def test_band_weights_and_filter_agree_on_broadband_noise(w):
+    # the two uses of one weighting: filtering the record, or weighting its band mean squares
+    # by |H(f_m)|^2 at the exact band centres; random noise with content in 2-250 Hz only
+    fs = 1024.0
+    n = int(60 * fs)
+    rng = np.random.default_rng(7)
+    spectrum = np.fft.rfft(rng.standard_normal(n))
+    f = np.fft.rfftfreq(n, 1 / fs)
+    spectrum[(f < 2.0) | (f > 250.0)] = 0.0
+    x = np.fft.irfft(spectrum, n)
+    filtered = np.sqrt(np.mean(w.apply(x, fs)[int(5 * fs):] ** 2))
+    nominal, exact, lower, upper = metrics.third_octave_bands()
+    power = np.abs(spectrum) ** 2
+    band_ms = np.array([power[(f >= lo) & (f < hi)].sum() for lo, hi in zip(lower, upper)])
+    band_ms *= np.mean(x ** 2) / power.sum()
+    from_bands = np.sqrt(np.sum(band_ms * w.magnitude(exact) ** 2))
+    assert from_bands == pytest.approx(filtered, rel=0.02)
