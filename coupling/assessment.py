@@ -609,7 +609,9 @@ def assess(prediction, settings: AssessmentSettings | None = None, *, base_dir="
                                          acceleration_m_s2=acceleration)
         checks += _checks_of(results[name], s)
     notes = ["One predicted passage per receiver: the UNI 9614 statistic over events has no spread "
-             "(sigma = 0), and VDV and KB_FTr over a period take the passage N times."]
+             "(sigma = 0), and VDV and KB_FTr over a period take the passage N times.",
+             "Vertical vibration only (the predicted component): where a standard combines axes "
+             "(UNI 9614, ISO 2631-2), the horizontal contributions are missing."]
     if "assessment" not in prediction.site:
         notes.append("The site has no [assessment] section: default criteria (residential, "
                      "FTA category 2) and no passages per period.")
@@ -669,7 +671,9 @@ def report_section(assessment: Assessment) -> str:
              f"{s.fta_detailed_use}), DIN 4150-2 {s.din4150_area}, UNI 9614 {s.uni9614_use}, "
              f"BS 6472-1 {s.bs6472_use}; {s.passages_day} passages by day (06-22 h), "
              f"{s.passages_night} by night (22-06 h). Margin: limit minus value in dB "
-             f"(20 log10 of the ratio for amplitudes); positive passes.", ""]
+             f"(20 log10 of the ratio for amplitudes); positive passes; '-' where the value is "
+             f"zero (no exposure in the period). Quantities, formulas and sources: "
+             f"docs/assessment.md.", ""]
     lines += [f"- {n}" for n in assessment.notes] + [""]
     lines += [markdown_table(header, rows), ""]
     names = list(assessment.metrics)
