@@ -53,8 +53,10 @@ from ._atomic import atomic_path
 logger = logging.getLogger(__name__)
 
 __all__ = ["AssessmentSettings", "BuildingTransfer", "ReceiverMetrics", "Check", "Assessment",
-           "assess", "vdv", "vdv_total", "kb_f", "kb_ftm", "kb_ftr", "uni9614_statistic",
-           "band_running_max", "a_weighting_db", "ground_borne_noise_dba", "write_assessment"]
+           "assess", "receiver_metrics", "vdv", "vdv_total", "kb_f", "kb_ftm", "kb_ftr",
+           "uni9614_statistic", "band_running_max", "a_weighting_db", "ground_borne_noise_dba",
+           "checks_table", "write_assessment", "report_section", "band_limit_curves_db",
+           "overall_limits"]
 
 #: DIN 4150-2:1999 6.3.2: cycle length ("Takt") of KB_FTm, s.
 KB_CYCLE_S = 30.0

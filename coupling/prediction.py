@@ -112,6 +112,7 @@ def optional_site_keys() -> tuple[str, ...]:
             for cls in classes for f in dataclasses.fields(cls) if f.name != "vehicle"]
     keys += [f"roughness.{k}" for k in ("model", "sncf_a", "sncf_b_rad_m", "fra_class",
                                          "table_file")]
+    keys += [f"assessment.{f.name}" for f in dataclasses.fields(_assessment.AssessmentSettings)]
     return tuple(keys)
 
 

@@ -160,3 +160,28 @@ def test_checks_of_a_tone_against_hand_computed_margins():
     uni = checks["uni9614_v_sor", "night"]
     assert uni.margin_db == pytest.approx(20 * math.log10(3.6 / m.uni9614_v_sor_mm_s2))
     assert checks["bs6472_vdv", "night"].value == 0.0 and checks["bs6472_vdv", "night"].passed
+
+
+def test_assess_a_prediction_with_and_without_a_building():
+    """Through `assess`: the FTA transfer of a large masonry building on spread footings at the
+    ground floor (-13 + 6 = -7 dB) raises every amplitude and level margin by 7 dB."""
+    from types import SimpleNamespace
+
+    t = _t(20.0)
+    velocity = 2e-3 * np.sin(2 * np.pi * 25.0 * t) * np.exp(-((t - 10.0) / 3.0) ** 2)
+    passage = SimpleNamespace(velocity_m_s=velocity, acceleration_m_s2=None)
+    site = {"assessment": {"passages_day": 300, "passages_night": 40}}
+    prediction = SimpleNamespace(site=site, receivers=("house",), passages={"house": passage},
+                                 settings=SimpleNamespace(sample_rate_hz=FS))
+    bare = A.assess(prediction)
+    site_b = {"assessment": {**site["assessment"], "building": "large_masonry_on_spread_footings"}}
+    built = A.assess(SimpleNamespace(**{**vars(prediction), "site": site_b}))
+    assert "Building transfer" in " ".join(built.notes)
+    pairs = [(a, b) for a, b in zip(bare.checks, built.checks)
+             if np.isfinite(a.margin_db) and a.key not in ("din4150_verdict", "din4150_a_r")]
+    assert {a.key for a, _ in pairs} >= {"fta_gbv", "fta_gbn", "uni9614_v_sor", "bs6472_vdv",
+                                          "din4150_a_u"}
+    for a, b in pairs:
+        assert b.margin_db - a.margin_db == pytest.approx(7.0, abs=1e-6), a.key
+    with pytest.raises(ValueError, match="not receivers of this prediction"):
+        A.assess(prediction, A.AssessmentSettings(receivers=("flat",)))
