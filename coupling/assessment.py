@@ -142,11 +142,12 @@ class AssessmentSettings:
             object.__setattr__(self, name, tuple(value))
         for s in self.standards:
             _checks.choice("standards entry", s, criteria.STANDARDS)
-        for name, standard in (("fta_category", "fta"), ("din4150_area", "din4150"),
-                               ("uni9614_use", "uni9614"), ("bs6472_use", "bs6472")):
-            _checks.choice(name, getattr(self, name), criteria.uses(standard))
-        detailed = tuple(dict.fromkeys(c.use for c in criteria.CRITERIA if c.quantity == "band_lv_vdb"))
-        _checks.choice("fta_detailed_use", self.fta_detailed_use, detailed)
+        for name, standard, quantity in (("fta_category", "fta", "gbv_vdb"),
+                                         ("fta_detailed_use", "fta", "band_lv_vdb"),
+                                         ("din4150_area", "din4150", None),
+                                         ("uni9614_use", "uni9614", None),
+                                         ("bs6472_use", "bs6472", None)):
+            _checks.choice(name, getattr(self, name), criteria.uses(standard, quantity))
         for name in ("passages_day", "passages_night"):
             _checks.positive_int(name, getattr(self, name), minimum=0)
         _checks.choice("building", self.building, (*FTA_FOUNDATION_COUPLING_DB, "user"))

@@ -152,11 +152,12 @@ CRITERIA: tuple[Criterion, ...] = tuple(_fta_general() + _fta_detailed() + _din4
                                         + _bs6472())
 
 
-def uses(standard: str) -> tuple[str, ...]:
-    """The building uses (or categories) a standard's table has."""
+def uses(standard: str, quantity: str | None = None) -> tuple[str, ...]:
+    """The building uses (or categories) a standard's table has (for ``quantity``, if given)."""
     if standard not in STANDARDS:
         raise ValueError(f"standard must be one of {STANDARDS}, got {standard!r}")
-    return tuple(dict.fromkeys(c.use for c in CRITERIA if c.standard == standard))
+    return tuple(dict.fromkeys(c.use for c in CRITERIA if c.standard == standard
+                               and quantity in (None, c.quantity)))
 
 
 def fta_event_frequency(events_per_day: float) -> str:

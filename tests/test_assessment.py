@@ -127,6 +127,8 @@ def test_building_transfer_fta_and_csv(tmp_path):
 
 @pytest.mark.parametrize("table, match", [
     ({"fta_category": "category_4"}, "fta_category must be one of"),
+    ({"fta_category": "residential"}, "fta_category must be one of 'category_1'"),
+    ({"fta_detailed_use": "category_2"}, "fta_detailed_use must be one of 'workshop'"),
     ({"din4150_area": "housing"}, "din4150_area must be one of"),
     ({"passages_day": -1}, "passages_day must be an integer >= 0"),
     ({"passages_day": 1.5}, "passages_day must be an integer"),
