@@ -38,6 +38,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -216,6 +217,12 @@ class BuildingTransfer:
             raise ValueError("band_nominal_hz must increase, one row per band")
         if not np.all(np.isfinite(values)) or np.any(np.abs(values) > 60):
             raise ValueError(f"transfer_db must be finite and within +-60 dB, got {values.tolist()}")
+        all_bands = _metrics.NOMINAL_BAND_CENTRES_HZ
+        if nominal[0] > all_bands[0] or nominal[-1] < all_bands[-1]:
+            warnings.warn(f"building transfer ({self.source}) covers {nominal[0]:g}-{nominal[-1]:g} Hz: "
+                          f"bands outside it take the value of the nearest end band "
+                          f"({values[0]:+g} dB below, {values[-1]:+g} dB above); give rows from "
+                          f"{all_bands[0]:g} to {all_bands[-1]:g} Hz to set them", stacklevel=3)
 
     @classmethod
     def fta(cls, building: str, *, floors_above_grade: int = 0,
@@ -262,7 +269,7 @@ class BuildingTransfer:
 
     def db_at(self, nominal_hz) -> np.ndarray:
         """The transfer in the bands ``nominal_hz``; bands outside the table take the nearest
-        band's value (the table covers the predicted range in practice)."""
+        end band's value (a warning says so when the table is built)."""
         nominal = np.asarray(self.nominal_hz, float)
         idx = np.abs(np.log(np.asarray(nominal_hz, float)[:, None] / nominal[None, :])).argmin(axis=1)
         return np.asarray(self.transfer_db, float)[idx]

@@ -113,7 +113,8 @@ def test_building_transfer_fta_and_csv(tmp_path):
     assert np.allclose(transfer.apply(tone, FS), 10 ** (-19.0 / 20) * tone, atol=1e-12)
     path = tmp_path / "transfer.csv"
     path.write_text("band_nominal_hz,transfer_db\n16,-3\n20,-6\n25,-9\n")
-    user = A.BuildingTransfer.from_csv(path)
+    with pytest.warns(UserWarning, match="covers 16-25 Hz"):
+        user = A.BuildingTransfer.from_csv(path)
     assert np.allclose(user.apply(tone, FS), 10 ** (-6 / 20) * tone, atol=1e-12)
     path.write_text("frequency,db\n16,-3\n")
     with pytest.raises(ValueError, match="header must be exactly"):
@@ -187,3 +188,10 @@ def test_assess_a_prediction_with_and_without_a_building():
         assert b.margin_db - a.margin_db == pytest.approx(7.0, abs=1e-6), a.key
     with pytest.raises(ValueError, match="not receivers of this prediction"):
         A.assess(prediction, A.AssessmentSettings(receivers=("flat",)))
+
+
+def test_acceleration_of_a_record_without_its_own():
+    t = _t(4.0)
+    f = 12.5
+    a = A._acceleration_m_s2(np.sin(2 * np.pi * f * t), FS)
+    assert np.allclose(a, 2 * np.pi * f * np.cos(2 * np.pi * f * t), atol=1e-9)
