@@ -23,8 +23,9 @@ analog transfer function at the bin frequencies, after zero padding by ``settle_
 the slowest pole needs to decay by e^-40): this is the causal, linear convolution with the
 analog impulse response, without the frequency warping of a bilinear (digital) design, so a
 tone is weighted by exactly ``|H(f)|`` with phase ``arg H(f)`` at any sample rate above twice
-the content. The analog response sampled on the DFT grid is causal to about 1e-5 of the signal
-(a small pre-echo at the record end).
+the content. The analog response sampled on the DFT grid (and cut at Nyquist) is causal to within
+a small pre-echo: within 0.5 s of an abrupt record end a tone near Nyquist errs by up to 2 % of its
+weighted amplitude (0.0005 % at 6 Hz); elsewhere by less than 1e-4. A passage ends quiet.
 """
 
 from __future__ import annotations

@@ -65,16 +65,18 @@ def test_closed_forms_of_kb_and_wm():
     assert np.allclose(W_M.magnitude(f), band / np.sqrt(1 + (f / 5.684) ** 2), rtol=1e-10)
 
 
-@pytest.mark.parametrize("w, f_hz", [(W_K, 6.25), (W_M, 16.0), (W_B, 31.25), (KB, 5.625)])
+@pytest.mark.parametrize("w, f_hz", [(W_K, 6.25), (W_M, 16.0), (W_B, 31.25), (KB, 5.625),
+                                     (W_K, 250.0), (W_M, 300.0)])
 def test_tone_response_is_magnitude_and_phase(w, f_hz):
-    fs, duration = 512.0, 16.0
+    fs, duration = 1024.0, 16.0
     t = np.arange(int(duration * fs)) / fs
     out = w.apply(np.sin(2 * np.pi * f_hz * t), fs)
     h = w.transfer([f_hz])[0]
-    steady = t > w.settle_s / 2
     expected = abs(h) * np.sin(2 * np.pi * f_hz * t + np.angle(h))
-    # the analog H sampled on the DFT grid is causal up to a pre-echo of ~1e-5 at the record end
-    assert np.max(np.abs(out[steady] - expected[steady])) < 1e-4
+    # after the start transient and before the last 0.5 s, where the analog H sampled on the
+    # DFT grid (causal up to its truncation at Nyquist) feels the record's abrupt end
+    inside = (t > w.settle_s / 2) & (t < duration - 0.5)
+    assert np.max(np.abs(out[inside] - expected[inside])) < 2e-4 * abs(h)
 
 
 @pytest.mark.parametrize("w, f_hz", [(W_K, 8.0), (W_M, 31.5), (W_D, 2.0)])
