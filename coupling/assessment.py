@@ -63,6 +63,8 @@ __all__ = ["AssessmentSettings", "BuildingTransfer", "ReceiverMetrics", "Check",
 KB_CYCLE_S = 30.0
 #: DIN 4150-2:1999 6.3.2: cycle maxima at or below this KB (mm/s) count as zero.
 KB_CYCLE_THRESHOLD_MM_S = 0.1
+#: Up to this many receivers the report lists every check and metric; beyond, the decisive ones.
+REPORT_FULL_RECEIVERS = 3
 #: UNI 9614:2017: a_w,95 = mean + 1.8 sigma of the events' a_w,max.
 UNI9614_SIGMA_FACTOR = 1.8
 
@@ -685,9 +687,22 @@ def report_section(assessment: Assessment) -> str:
              f"zero (no exposure in the period). Quantities, formulas and sources: "
              f"docs/assessment.md.", ""]
     lines += [f"- {n}" for n in assessment.notes] + [""]
-    lines += [markdown_table(header, rows), ""]
     names = list(assessment.metrics)
-    if names:
+    if len(names) <= REPORT_FULL_RECEIVERS:
+        lines += [markdown_table(header, rows), ""]
+    else:
+        lines += [f"{len(names)} receivers: for each receiver and standard the decisive check with "
+                  f"the smallest margin (DIN 4150-2: its verdict); every check is in "
+                  f"assessment.csv, every metric in assessment_<receiver>.csv.", ""]
+        worst: dict = {}
+        for c, row in zip(assessment.checks, rows):
+            if c.standard == "din4150" and c.key != "din4150_verdict":
+                continue
+            key = (c.receiver, c.standard)
+            if key not in worst or c.margin_db < worst[key][0]:
+                worst[key] = (c.margin_db, row)
+        lines += [markdown_table(header, [row for _, row in worst.values()]), ""]
+    if 0 < len(names) <= REPORT_FULL_RECEIVERS:
         keys = list(assessment.metrics[names[0]].summary())
         lines += ["Assessment metrics:", "",
                   markdown_table(["metric", *names],

@@ -195,3 +195,26 @@ def test_acceleration_of_a_record_without_its_own():
     f = 12.5
     a = A._acceleration_m_s2(np.sin(2 * np.pi * f * t), FS)
     assert np.allclose(a, 2 * np.pi * f * np.cos(2 * np.pi * f * t), atol=1e-9)
+
+
+def test_report_section_lists_every_check_or_the_decisive_ones():
+    from types import SimpleNamespace
+
+    t = _t(8.0)
+    names = [f"surface_{k}m" for k in range(5)]
+    passages = {n: SimpleNamespace(velocity_m_s=(k + 1) * 1e-4 * np.sin(2 * np.pi * 20.0 * t),
+                                   acceleration_m_s2=None) for k, n in enumerate(names)}
+    site = {"assessment": {"passages_day": 300, "passages_night": 40}}
+    few = SimpleNamespace(site=site, receivers=tuple(names[:2]), passages=passages,
+                          settings=SimpleNamespace(sample_rate_hz=FS))
+    full = A.report_section(A.assess(few))
+    assessed = A.assess(few)
+    rows = [line for line in full.splitlines() if line.startswith("| surface_0m |")]
+    assert len(rows) == sum(c.receiver == "surface_0m" for c in assessed.checks)
+    many = A.assess(SimpleNamespace(**{**vars(few), "receivers": tuple(names)}))
+    compact = A.report_section(many)
+    for n in names:  # one row per standard: fta, din4150 (its verdict), uni9614, bs6472
+        assert sum(line.startswith(f"| {n} |") for line in compact.splitlines()) == 4
+    uni = [c for c in many.checks if c.receiver == "surface_4m" and c.standard == "uni9614"]
+    smallest = min(uni, key=lambda c: c.margin_db)
+    assert f"| {smallest.period} | {smallest.value:.4g} |" in compact
