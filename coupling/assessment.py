@@ -306,6 +306,7 @@ def vdv(weighted_acceleration_m_s2, sample_rate_hz: float) -> float:
 def vdv_total(vdv_per_event_m_s1_75: float, events: int) -> float:
     """VDV of ``events`` identical events, ``(events VDV^4)^(1/4)`` (BS 6472-1:2008 eq. 2)."""
     _checks.positive_int("events", events, minimum=0)
+    _checks.non_negative("vdv_per_event_m_s1_75", vdv_per_event_m_s1_75, "m/s^1.75")
     return float(events ** 0.25 * vdv_per_event_m_s1_75)
 
 
@@ -323,6 +324,7 @@ def kb_ftm(kb_f_m_s, sample_rate_hz: float, *, cycle_s: float = KB_CYCLE_S) -> t
     at or below 0.1 mm/s counts as zero.
     """
     k = _check(kb_f_m_s, sample_rate_hz, "kb_f_m_s")
+    _checks.positive("cycle_s", cycle_s, "s")
     per = max(1, int(round(cycle_s * sample_rate_hz)))
     maxima = np.array([k[i:i + per].max() for i in range(0, k.size, per)])
     maxima[maxima <= KB_CYCLE_THRESHOLD_MM_S * 1e-3] = 0.0
@@ -334,6 +336,8 @@ def kb_ftr(kb_ftm_m_s: float, exposed_cycles: int, period: str, *,
     """KB_FTr = KB_FTm sqrt(T_e / T_r), m/s (DIN 4150-2 6.3.3), T_e = cycles x ``cycle_s``."""
     _checks.choice("period", period, criteria.PERIODS)
     _checks.positive_int("exposed_cycles", exposed_cycles, minimum=0)
+    _checks.positive("cycle_s", cycle_s, "s")
+    _checks.non_negative("kb_ftm_m_s", kb_ftm_m_s, "m/s")
     t_r = criteria.PERIOD_HOURS[period] * 3600.0
     if exposed_cycles * cycle_s > t_r:
         raise ValueError(f"{exposed_cycles} cycles of {cycle_s:g} s exceed the {period} period "
@@ -379,7 +383,7 @@ def band_running_max(velocity_m_s, sample_rate_hz: float, *,
 def a_weighting_db(frequency_hz) -> np.ndarray:
     """IEC 61672-1:2013 A-weighting, dB: 20 log10 R_A(f) + 2.00 (its eq. E.6, E.7 constants
     f1 = 20.6, f2 = 107.7, f3 = 737.9, f4 = 12194 Hz)."""
-    f2 = np.asarray(frequency_hz, float) ** 2
+    f2 = _checks.frequencies(frequency_hz) ** 2
     r = (12194.0 ** 2 * f2 ** 2) / ((f2 + 20.6 ** 2) * np.sqrt((f2 + 107.7 ** 2) * (f2 + 737.9 ** 2))
                                     * (f2 + 12194.0 ** 2))
     return 20 * np.log10(r) + 2.00
@@ -395,7 +399,13 @@ def ground_borne_noise_dba(band_level_vdb, exact_hz, *, radiation_factor_db: flo
     band_dba : ndarray
         ``L_v,i + K_rad + A(f_i)``, dBA re 2e-5 Pa.
     """
-    band = np.asarray(band_level_vdb, float) + radiation_factor_db + a_weighting_db(exact_hz)
+    levels, centres = np.asarray(band_level_vdb, float), np.asarray(exact_hz, float)
+    if levels.ndim != 1 or levels.shape != centres.shape:
+        raise ValueError(f"band_level_vdb and exact_hz must be 1-D of equal length, got "
+                         f"{levels.shape} and {centres.shape}")
+    if not (_checks._is_real(radiation_factor_db) and math.isfinite(radiation_factor_db)):
+        raise ValueError(f"radiation_factor_db must be a finite number of dB, got {radiation_factor_db!r}")
+    band = levels + radiation_factor_db + a_weighting_db(centres)
     finite = np.isfinite(band)
     total = 10 * np.log10(np.sum(10 ** (band[finite] / 10))) if finite.any() else -np.inf
     return float(total), band

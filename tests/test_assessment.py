@@ -218,3 +218,16 @@ def test_report_section_lists_every_check_or_the_decisive_ones():
     uni = [c for c in many.checks if c.receiver == "surface_4m" and c.standard == "uni9614"]
     smallest = min(uni, key=lambda c: c.margin_db)
     assert f"| {smallest.period} | {smallest.value:.4g} |" in compact
+
+
+def test_bad_metric_inputs():
+    with pytest.raises(ValueError, match="vdv_per_event_m_s1_75 must be >= 0"):
+        A.vdv_total(-1.0, 3)
+    with pytest.raises(ValueError, match="cycle_s must be > 0 s"):
+        A.kb_ftm(np.ones(10), 10.0, cycle_s=0.0)
+    with pytest.raises(ValueError, match="frequency_hz must be finite and > 0 Hz"):
+        A.a_weighting_db([0.0])
+    with pytest.raises(ValueError, match="equal length"):
+        A.ground_borne_noise_dba([1.0, 2.0], [31.5])
+    with pytest.raises(ValueError, match="period must be one of"):
+        A.kb_ftr(1e-3, 1, "evening")
