@@ -54,7 +54,7 @@ from ._atomic import atomic_path
 logger = logging.getLogger(__name__)
 
 __all__ = ["AssessmentSettings", "BuildingTransfer", "ReceiverMetrics", "Check", "Assessment",
-           "assess", "receiver_metrics", "vdv", "vdv_total", "kb_f", "kb_ftm", "kb_ftr",
+           "assess", "assess_passages", "receiver_metrics", "vdv", "vdv_total", "kb_f", "kb_ftm", "kb_ftr",
            "uni9614_statistic", "band_running_max", "a_weighting_db", "ground_borne_noise_dba",
            "checks_table", "write_assessment", "report_section", "band_limit_curves_db",
            "overall_limits"]
@@ -608,33 +608,40 @@ def assess(prediction, settings: AssessmentSettings | None = None, *, base_dir="
     Parameters
     ----------
     prediction : coupling.prediction.PredictionResult
+        Read: ``site``, ``passages`` and ``settings.sample_rate_hz``.
     settings : AssessmentSettings, optional
         Default: parsed from ``prediction.site`` (``[assessment]``).
     base_dir : str or Path, default: "."
         Folder of the site file (for ``transfer_file``).
     """
-    s = AssessmentSettings.from_site(prediction.site) if settings is None else settings
+    return assess_passages(prediction.site, prediction.passages,
+                           prediction.settings.sample_rate_hz, settings, base_dir=base_dir)
+
+
+def assess_passages(site: Mapping, passages: Mapping, sample_rate_hz: float,
+                    settings: AssessmentSettings | None = None, *, base_dir=".") -> Assessment:
+    """Assess passages (receiver name -> `coupling.timehistory.Passage`) of a site; see `assess`."""
+    s = AssessmentSettings.from_site(site) if settings is None else settings
     if not isinstance(s, AssessmentSettings):
         raise TypeError(f"settings must be AssessmentSettings, got {type(s).__name__}")
-    names = s.receivers or tuple(prediction.receivers)
-    missing = [n for n in names if n not in prediction.passages]
+    names = s.receivers or tuple(passages)
+    missing = [n for n in names if n not in passages]
     if missing:
         raise ValueError(f"[assessment] receivers {missing} are not receivers of this prediction; "
-                         f"predicted: {list(prediction.receivers)}")
+                         f"predicted: {list(passages)}")
     transfer = s.transfer(base_dir=base_dir)
-    fs = prediction.settings.sample_rate_hz
     results, checks = {}, []
     for name in names:
-        passage = prediction.passages[name]
+        passage = passages[name]
         acceleration = getattr(passage, "acceleration_m_s2", None)
-        results[name] = receiver_metrics(name, passage.velocity_m_s, fs, s, transfer=transfer,
-                                         acceleration_m_s2=acceleration)
+        results[name] = receiver_metrics(name, passage.velocity_m_s, sample_rate_hz, s,
+                                         transfer=transfer, acceleration_m_s2=acceleration)
         checks += _checks_of(results[name], s)
     notes = ["One predicted passage per receiver: the UNI 9614 statistic over events has no spread "
              "(sigma = 0), and VDV and KB_FTr over a period take the passage N times.",
              "Vertical vibration only (the predicted component): where a standard combines axes "
              "(UNI 9614, ISO 2631-2), the horizontal contributions are missing."]
-    if "assessment" not in prediction.site:
+    if "assessment" not in site:
         notes.append("The site has no [assessment] section: default criteria (residential, "
                      "FTA category 2) and no passages per period.")
     if transfer is not None:

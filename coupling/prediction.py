@@ -80,6 +80,8 @@ class PredictionResult:
     metrics : dict of receiver to metrics.VibrationMetrics
     warnings : tuple of str
         Warnings raised during the run, for the report.
+    assessment : coupling.assessment.Assessment or None
+        Weighted metrics and criteria checks of the receivers (the site's ``[assessment]``).
     """
 
     site: dict
@@ -94,6 +96,7 @@ class PredictionResult:
     passages: dict
     metrics: dict
     warnings: tuple[str, ...] = ()
+    assessment: object = None
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -185,6 +188,8 @@ def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
     if not isinstance(soil, SoilFRF):
         raise TypeError(f"soil must be a SoilFRF, got {type(soil).__name__}")
     coupling = CouplingSite.from_site(site, base_dir=base_dir)
+    criteria = _assessment.AssessmentSettings.from_site(site)  # bad [assessment]: fail before work
+    criteria.transfer(base_dir=base_dir)
     options = coupling.prediction
     settings = timehistory.PassageSettings(
         speed_m_s=coupling.operation.speed_m_s, sample_rate_hz=options.sample_rate_hz,
@@ -221,12 +226,14 @@ def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
     for record in records:
         caught.append(str(record.message))
         warnings.warn_explicit(record.message, record.category, record.filename, record.lineno)
+    assessed = _assessment.assess_passages(site, passages, settings.sample_rate_hz, criteria,
+                                           base_dir=base_dir)
     return PredictionResult(site=site, coupling=coupling, settings=settings,
                             receiver_distance_m=float(options.receiver_distance_m),
                             roughness=coupling.roughness, coupled=coupled,
                             roughness_psd_m2_hz=g_d, receivers=receivers,
                             displacement_psd_m2_hz=psds, passages=passages, metrics=results,
-                            warnings=tuple(dict.fromkeys(caught)))
+                            warnings=tuple(dict.fromkeys(caught)), assessment=assessed)
 
 
 # --------------------------------------------------------------------------- data files
@@ -335,6 +342,8 @@ def write_data(prediction: PredictionResult, out_dir, *,
                                  [m.psd_frequency_hz, m.psd_m2_s2_hz])))
     if (out / "soil_frf.csv").exists() and p.soil.attrs.get("model") == "stokes":
         files.append(("analytic soil FRF dataset used (invert, m/N)", out / "soil_frf.csv"))
+    if p.assessment is not None:
+        files += _assessment.write_assessment(p.assessment, out)
     files.append(("all of the above as one dataset (xarray/netCDF, complex as re/im)",
                   write_netcdf(out / "prediction.nc", p, measured=measured)))
     return [(d, Path(os.path.relpath(path, out))) for d, path in files]
@@ -408,11 +417,10 @@ def write_netcdf(path, prediction: PredictionResult, *,
 
 def write_figures(prediction: PredictionResult, out_dir, *,
                   measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
-                  hooks: Sequence[FigureHook] = (), assessment=None) -> list[tuple[str, Path]]:
+                  hooks: Sequence[FigureHook] = ()) -> list[tuple[str, Path]]:
     """Write the PNG figures; return ``(caption, path relative to out_dir)`` pairs.
 
-    With an ``assessment`` (`coupling.assessment.Assessment`) the band-level figures draw its
-    criterion curves.
+    With an assessment, the band-level figures draw its criterion curves.
     """
     from . import plots
 
@@ -480,27 +488,42 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     figs.append(("Velocity amplitude spectrum (paper Fig. 4b)", plots.plot_spectra(
         out / "velocity_spectrum.png", spectra, title=f"{title}: velocity spectrum",
         f_max_hz=float(f[-1]))))
-    limits = None
-    if assessment is not None:
-        limits = _assessment.band_limit_curves_db(assessment.settings, p.metrics[receiver].bands.nominal_hz)
-    figs.append(("One-third-octave velocity levels (dashed: the FTA detailed-analysis limits, "
-                 "which apply to the 1 s maxima of the assessment figure)", plots.plot_band_levels(
+    figs.append(("One-third-octave velocity levels", plots.plot_band_levels(
         out / "third_octave_levels.png", p.metrics[receiver].bands.nominal_hz, levels,
-        title=f"{title}: one-third-octave band levels (record averages)", limits=limits)))
-    if assessment is not None:
-        shift = 20 * np.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
-        maxima = {f"{name}, max 1 s band level": m.band_lv_max_slow_vdb + shift
-                  for name, m in assessment.metrics.items()}
-        if maxima:
-            figs.append(("Assessment: maximum 1 s running RMS per one-third-octave band (FTA L_v) "
-                         "and the criterion curves", plots.plot_band_levels(
-                out / "assessment_band_levels.png", p.metrics[receiver].bands.nominal_hz, maxima,
-                title="Band velocity levels, maximum slow (1 s) running RMS", limits=limits)))
+        title=f"{title}: one-third-octave band levels (record averages)",
+        limits=_band_limits(p))))
+    figs += _assessment_figures(p, out)
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
     for hook in hooks:
         figs += [(c, Path(path)) for c, path in hook(p, out)]
     return [(c, Path(os.path.relpath(path, out))) for c, path in figs]
+
+
+def _band_limits(prediction: PredictionResult):
+    """The assessment's criterion curves over the band-level figure (None without one)."""
+    if prediction.assessment is None:
+        return None
+    return _assessment.band_limit_curves_db(prediction.assessment.settings,
+                                            prediction.metrics[prediction.receivers[0]].bands.nominal_hz)
+
+
+def _assessment_figures(prediction: PredictionResult, out: Path) -> list[tuple[str, Path]]:
+    """The maximum 1 s band levels of every assessed receiver with the criterion curves."""
+    from . import plots
+
+    a = prediction.assessment
+    if a is None or not a.metrics:
+        return []
+    shift = 20 * np.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
+    maxima = {f"{name}, max 1 s band level": m.band_lv_max_slow_vdb + shift
+              for name, m in a.metrics.items()}
+    nominal = next(iter(a.metrics.values())).band_nominal_hz
+    return [("Assessment: maximum 1 s running RMS per one-third-octave band (FTA L_v) and the "
+             "criterion curves (dashed; on the record-average figure too)", plots.plot_band_levels(
+                 out / "assessment_band_levels.png", nominal, maxima,
+                 title="Band velocity levels, maximum slow (1 s) running RMS",
+                 limits=_band_limits(prediction)))]
 
 
 def assumptions(prediction: PredictionResult) -> list[str]:
@@ -533,8 +556,8 @@ def assumptions(prediction: PredictionResult) -> list[str]:
 
 def write_report(prediction: PredictionResult, out_dir, *, figures, files,
                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
-                 title: str | None = None, assessment=None) -> Path:
-    """Write ``report.md`` for a prediction (with an "Assessment" section if given one)."""
+                 title: str | None = None) -> Path:
+    """Write ``report.md`` for a prediction (with its "Assessment" section, if assessed)."""
     from .report import ReportContent, write_report as _write
 
     p = prediction
@@ -560,7 +583,7 @@ def write_report(prediction: PredictionResult, out_dir, *, figures, files,
         figures=[(c, str(path)) for c, path in figures],
         files=[(d, str(path)) for d, path in files],
         notes=notes,
-        sections=_assessment_sections(assessment))
+        sections=_assessment_sections(p.assessment))
     return _write(Path(out_dir) / "report.md", content)
 
 
@@ -599,8 +622,6 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     -------
     PredictionResult
     """
-    criteria = _assessment.AssessmentSettings.from_site(site)  # bad [assessment]: fail before work
-    criteria.transfer(base_dir=base_dir)
     prediction = predict(site, soil, base_dir=base_dir, frequency_hz=frequency_hz,
                          duration_s=duration_s, position_step_m=position_step_m,
                          progress=progress)
@@ -611,13 +632,8 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
         pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s,
                                                      measured.sample_rate_hz))
     files = write_data(prediction, out_dir, measured=pair)
-    assessed = _assessment.assess(prediction, criteria, base_dir=base_dir)
-    files += [(d, Path(os.path.relpath(path, out_dir)))
-              for d, path in _assessment.write_assessment(assessed, out_dir)]
-    figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks,
-                         assessment=assessed) if figures else []
-    report = write_report(prediction, out_dir, figures=figs, files=files, measured=pair,
-                          assessment=assessed)
+    figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks) if figures else []
+    report = write_report(prediction, out_dir, figures=figs, files=files, measured=pair)
     out = Path(out_dir)
     write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
     return prediction

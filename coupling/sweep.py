@@ -353,7 +353,9 @@ def assessment_columns(result, receiver: str, *, base_dir=".") -> dict[str, floa
     ``margin_db_<check key>_<period>`` (dB, positive: below the limit), so a mitigation
     study reads as a change in margin.
     """
-    assessed = assessment.assess(result, base_dir=base_dir)
+    assessed = result.assessment
+    if assessed is None:
+        assessed = assessment.assess(result, base_dir=base_dir)
     if receiver not in assessed.metrics:
         return {}
     columns = dict(assessed.metrics[receiver].summary())

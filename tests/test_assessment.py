@@ -174,7 +174,7 @@ def test_assess_a_prediction_with_and_without_a_building():
     velocity = 2e-3 * np.sin(2 * np.pi * 25.0 * t) * np.exp(-((t - 10.0) / 3.0) ** 2)
     passage = SimpleNamespace(velocity_m_s=velocity, acceleration_m_s2=None)
     site = {"assessment": {"passages_day": 300, "passages_night": 40}}
-    prediction = SimpleNamespace(site=site, receivers=("house",), passages={"house": passage},
+    prediction = SimpleNamespace(site=site, passages={"house": passage},
                                  settings=SimpleNamespace(sample_rate_hz=FS))
     bare = A.assess(prediction)
     site_b = {"assessment": {**site["assessment"], "building": "large_masonry_on_spread_footings"}}
@@ -205,13 +205,13 @@ def test_report_section_lists_every_check_or_the_decisive_ones():
     passages = {n: SimpleNamespace(velocity_m_s=(k + 1) * 1e-4 * np.sin(2 * np.pi * 20.0 * t),
                                    acceleration_m_s2=None) for k, n in enumerate(names)}
     site = {"assessment": {"passages_day": 300, "passages_night": 40}}
-    few = SimpleNamespace(site=site, receivers=tuple(names[:2]), passages=passages,
+    few = SimpleNamespace(site=site, passages={n: passages[n] for n in names[:2]},
                           settings=SimpleNamespace(sample_rate_hz=FS))
     full = A.report_section(A.assess(few))
     assessed = A.assess(few)
     rows = [line for line in full.splitlines() if line.startswith("| surface_0m |")]
     assert len(rows) == sum(c.receiver == "surface_0m" for c in assessed.checks)
-    many = A.assess(SimpleNamespace(**{**vars(few), "receivers": tuple(names)}))
+    many = A.assess(SimpleNamespace(**{**vars(few), "passages": passages}))
     compact = A.report_section(many)
     for n in names:  # one row per standard: fta, din4150 (its verdict), uni9614, bs6472
         assert sum(line.startswith(f"| {n} |") for line in compact.splitlines()) == 4
