@@ -413,6 +413,32 @@ def write_netcdf(path, prediction: PredictionResult, *,
     return path
 
 
+def _band_limits(prediction: PredictionResult):
+    """The assessment's criterion curves over the band-level figure (None without one)."""
+    if prediction.assessment is None:
+        return None
+    return _assessment.band_limit_curves_db(prediction.assessment.settings,
+                                            prediction.metrics[prediction.receivers[0]].bands.nominal_hz)
+
+
+def _assessment_figures(prediction: PredictionResult, out: Path) -> list[tuple[str, Path]]:
+    """The maximum 1 s band levels of every assessed receiver with the criterion curves."""
+    from . import plots
+
+    a = prediction.assessment
+    if a is None or not a.metrics:
+        return []
+    shift = 20 * np.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
+    maxima = {f"{name}, max 1 s band level": m.band_lv_max_slow_vdb + shift
+              for name, m in a.metrics.items()}
+    nominal = next(iter(a.metrics.values())).band_nominal_hz
+    return [("Assessment: maximum 1 s running RMS per one-third-octave band (FTA L_v) and the "
+             "criterion curves (dashed; on the record-average figure too)", plots.plot_band_levels(
+                 out / "assessment_band_levels.png", nominal, maxima,
+                 title="Band velocity levels, maximum slow (1 s) running RMS",
+                 limits=_band_limits(prediction)))]
+
+
 # --------------------------------------------------------------------------- figures, report
 
 def write_figures(prediction: PredictionResult, out_dir, *,
@@ -498,32 +524,6 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     for hook in hooks:
         figs += [(c, Path(path)) for c, path in hook(p, out)]
     return [(c, Path(os.path.relpath(path, out))) for c, path in figs]
-
-
-def _band_limits(prediction: PredictionResult):
-    """The assessment's criterion curves over the band-level figure (None without one)."""
-    if prediction.assessment is None:
-        return None
-    return _assessment.band_limit_curves_db(prediction.assessment.settings,
-                                            prediction.metrics[prediction.receivers[0]].bands.nominal_hz)
-
-
-def _assessment_figures(prediction: PredictionResult, out: Path) -> list[tuple[str, Path]]:
-    """The maximum 1 s band levels of every assessed receiver with the criterion curves."""
-    from . import plots
-
-    a = prediction.assessment
-    if a is None or not a.metrics:
-        return []
-    shift = 20 * np.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
-    maxima = {f"{name}, max 1 s band level": m.band_lv_max_slow_vdb + shift
-              for name, m in a.metrics.items()}
-    nominal = next(iter(a.metrics.values())).band_nominal_hz
-    return [("Assessment: maximum 1 s running RMS per one-third-octave band (FTA L_v) and the "
-             "criterion curves (dashed; on the record-average figure too)", plots.plot_band_levels(
-                 out / "assessment_band_levels.png", nominal, maxima,
-                 title="Band velocity levels, maximum slow (1 s) running RMS",
-                 limits=_band_limits(prediction)))]
 
 
 def assumptions(prediction: PredictionResult) -> list[str]:
