@@ -518,9 +518,9 @@ def write_figures(prediction: PredictionResult, out_dir, *,
         out / "third_octave_levels.png", p.metrics[receiver].bands.nominal_hz, levels,
         title=f"{title}: one-third-octave band levels (record averages)",
         limits=_band_limits(p))))
-    figs += _assessment_figures(p, out)
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
+    figs += _assessment_figures(p, out)
     for hook in hooks:
         figs += [(c, Path(path)) for c, path in hook(p, out)]
     return [(c, Path(os.path.relpath(path, out))) for c, path in figs]
