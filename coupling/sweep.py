@@ -246,6 +246,25 @@ def insertion_gains(levels_db) -> np.ndarray:
     return levels - levels[0]
 
 
+def assessment_columns(result, receiver: str, *, base_dir=".") -> dict[str, float]:
+    """The assessment metrics of ``receiver`` and the margin of each check, for ``sweep.csv``.
+
+    Keys: the metric names of `coupling.assessment.ReceiverMetrics.summary` and
+    ``margin_db_<check key>_<period>`` (dB, positive: below the limit), so a mitigation
+    study reads as a change in margin.
+    """
+    assessed = result.assessment
+    if assessed is None:
+        assessed = assessment.assess(result, base_dir=base_dir)
+    if receiver not in assessed.metrics:
+        return {}
+    columns = dict(assessed.metrics[receiver].summary())
+    for c in assessed.checks:
+        if c.receiver == receiver:
+            columns[f"margin_db_{c.key}_{c.period}"] = c.margin_db
+    return columns
+
+
 def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_dir=".",
               duration_s: float | None = None, progress: bool = True, figures: bool = True,
               client=None):
@@ -340,29 +359,10 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
             out / "sweep_insertion_gain.png", bands.nominal_hz, dict(zip(labels[1:], gains[1:])),
             title=f"Insertion gain against {labels[0]} (positive: more vibration)",
             ylabel="insertion gain (dB)")))
-    report = _sweep_report(out, study, results, receiver, levels, figs, rows)
+    report = _sweep_report(out, study, results, receiver, levels, figs)
     write_manifest(out, [out / name for name in ("band_levels.csv", "insertion_gain.csv", "sweep.csv")]
                    + [path for _, path in figs] + [report])
     return results
-
-
-def assessment_columns(result, receiver: str, *, base_dir=".") -> dict[str, float]:
-    """The assessment metrics of ``receiver`` and the margin of each check, for ``sweep.csv``.
-
-    Keys: the metric names of `coupling.assessment.ReceiverMetrics.summary` and
-    ``margin_db_<check key>_<period>`` (dB, positive: below the limit), so a mitigation
-    study reads as a change in margin.
-    """
-    assessed = result.assessment
-    if assessed is None:
-        assessed = assessment.assess(result, base_dir=base_dir)
-    if receiver not in assessed.metrics:
-        return {}
-    columns = dict(assessed.metrics[receiver].summary())
-    for c in assessed.checks:
-        if c.receiver == receiver:
-            columns[f"margin_db_{c.key}_{c.period}"] = c.margin_db
-    return columns
 
 
 def _predict_value(variant: dict, soil, soil_for, *, base_dir, duration_s, progress):
@@ -379,7 +379,7 @@ def _write(path, header, columns) -> None:
                    comments="", fmt="%.9g")
 
 
-def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs, rows) -> Path:
+def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs) -> Path:
     from .report import ReportContent, write_report
 
     first = results[0]
@@ -390,7 +390,8 @@ def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs, rows)
                      "realisation, so the differences come from the swept setting only.",
                      "Insertion gain = band level of a value minus that of the first value, dB; "
                      "positive where the value gives more vibration."],
-        metrics=dict(zip(study.labels(), rows)),
+        metrics={label: {**r.metrics[receiver].summary(), **assessment_columns(r, receiver)}
+                 for label, r in zip(study.labels(), results)},
         bands_nominal_hz=first.metrics[receiver].bands.nominal_hz,
         band_levels_db=dict(zip(study.labels(), levels)),
         figures=[(c, os.path.relpath(p, out)) for c, p in figs],
