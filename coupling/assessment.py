@@ -57,7 +57,7 @@ __all__ = ["AssessmentSettings", "BuildingTransfer", "ReceiverMetrics", "Check",
            "assess", "assess_passages", "receiver_metrics", "vdv", "vdv_total", "kb_f", "kb_ftm", "kb_ftr",
            "uni9614_statistic", "band_running_max", "a_weighting_db", "ground_borne_noise_dba",
            "checks_table", "write_assessment", "report_section", "band_limit_curves_db",
-           "overall_limits"]
+           "velocity_limit_lines_db", "overall_limits"]
 
 #: DIN 4150-2:1999 6.3.2: cycle length ("Takt") of KB_FTm, s.
 KB_CYCLE_S = 30.0
@@ -742,6 +742,17 @@ def band_limit_curves_db(settings: AssessmentSettings, nominal_hz) -> dict[str, 
         curve = np.where((nominal >= 8.0) & (nominal <= 80.0), c.limit + shift, np.nan)
         out[label] = curve
     return out
+
+
+def velocity_limit_lines_db(settings: AssessmentSettings) -> dict[str, float]:
+    """Limits on the maximum slow (1 s) running RMS velocity, dB re 1e-9 m/s, keyed by a label:
+    the FTA GBV limit (its L_v is that quantity in VdB), for level-against-distance plots."""
+    if "fta" not in settings.standards:
+        return {}
+    events = criteria.fta_event_frequency(settings.passages_day + settings.passages_night)
+    c = criteria.lookup("fta", "gbv_vdb", settings.fta_category, events=events)
+    shift = 20 * math.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
+    return {f"FTA GBV limit, {settings.fta_category}, {events} events ({c.limit:g} VdB)": c.limit + shift}
 
 
 def overall_limits(settings: AssessmentSettings) -> dict[str, tuple[float, str]]:

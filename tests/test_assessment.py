@@ -231,3 +231,15 @@ def test_bad_metric_inputs():
         A.ground_borne_noise_dba([1.0, 2.0], [31.5])
     with pytest.raises(ValueError, match="period must be one of"):
         A.kb_ftr(1e-3, 1, "evening")
+
+
+def test_limit_lines_for_plots():
+    s = A.AssessmentSettings(passages_day=100)
+    (label, value), = A.velocity_limit_lines_db(s).items()
+    assert "72 VdB" in label and value == pytest.approx(72.0 + 20 * math.log10(2.54e-8 / 1e-9))
+    curves = A.band_limit_curves_db(s, metrics.NOMINAL_BAND_CENTRES_HZ)
+    day = curves["FTA limit, residential day"]
+    nominal = np.array(metrics.NOMINAL_BAND_CENTRES_HZ)
+    assert np.all(np.isnan(day[(nominal < 8) | (nominal > 80)]))
+    assert np.allclose(day[(nominal >= 8) & (nominal <= 80)], 78.0 + 20 * math.log10(25.4))
+    assert A.velocity_limit_lines_db(A.AssessmentSettings(standards=["uni9614"])) == {}
