@@ -17,17 +17,27 @@ computed the same way for a predicted and for a measured record:
   bin reads A) and the one-sided PSD by Welch's method (m^2/s^2/Hz), both from scipy.
 - **One-third-octave band levels** over the IEC 61260-1 base-10 bands, exact mid-band
   frequencies ``f_m = 1000 * 10**(x/10)`` Hz and edges ``f_m * 10**(+-1/20)``, nominal 1 Hz
-  (x = -30) to 315 Hz (x = -5). The band mean square is the sum of the Hann-windowed
-  periodogram over the bins inside the band edges (an ideal, sharp-edged band filter), so the
-  band mean squares add up to the mean square of the record. Levels are
-  ``10 log10(v_band^2 / v_ref^2)`` in dB re 1e-9 m/s and in VdB re 1e-6 in/s = 2.54e-8 m/s.
-  They are averages over the whole record: compare records of similar duration.
+  (x = -30) to 315 Hz (x = -5); ``10 log10(v_band^2 / v_ref^2)`` in dB re 1e-9 m/s and in VdB
+  re 1e-6 in/s = 2.54e-8 m/s. The band mean square comes from the rectangular-window DFT of the
+  whole record (no taper), the one-sided power ``2|V_k|^2/N^2`` of bin ``k`` spread uniformly
+  over its cell ``[f_k - df/2, f_k + df/2]`` and integrated over the band edges (an ideal,
+  sharp-edged band filter; a cell cut by an edge is shared in proportion). By Parseval the band
+  mean squares add up to the record's mean square (for content inside the band table, the
+  0 Hz mean excluded) for any signal, and the DFT magnitudes of an event inside the record do
+  not depend on where it sits: a tapered periodogram weights the record by ``w(t)^2`` and
+  biases a transient by its position (a Hann window: +4 dB for a burst in the middle, -12 dB at
+  1/8 of the record). An IEC 61260 filter bank was not chosen because its overlapping skirts do
+  not add up to the mean square. Averaging times (``averaging=``): the whole record (default,
+  ``L_eq`` over ``T``), the passage (``L_eq`` over the span where the fast running level of the
+  record is within 10 dB of its maximum), and the maximum slow or fast running band level (the
+  band signal ``irfft(sqrt(w_k) V_k)``, exponential running RMS, maximum); see
+  docs/prediction.md for the reasons.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.signal
@@ -91,6 +101,12 @@ def third_octave_bands(f_low_hz: float = 1.0, f_high_hz: float = 315.0):
     return nominal[keep], exact, exact * 10.0 ** (-1 / 20), exact * 10.0 ** (1 / 20)
 
 
+#: Averaging times of the band levels (`band_levels` ``averaging=``).
+BAND_AVERAGINGS = ("record", "passage", "max_slow", "max_fast")
+#: The passage is the span where the fast running level is within this many dB of its maximum.
+PASSAGE_THRESHOLD_DB = 10.0
+
+
 @dataclass(frozen=True)
 class BandLevels:
     """One-third-octave band levels of a velocity record.
@@ -100,17 +116,27 @@ class BandLevels:
     nominal_hz, exact_hz, lower_hz, upper_hz : ndarray
         Band centres (nominal and exact) and edges, Hz.
     rms_m_s : ndarray
-        Band RMS velocity over the record, m/s.
+        Band RMS velocity over the averaging time, m/s.
     level_db : ndarray
         ``20 log10(rms / 1e-9 m/s)``, dB re 1e-9 m/s.
     level_vdb : ndarray
         ``20 log10(rms / 2.54e-8 m/s)``, VdB re 1e-6 in/s.
     resolved : ndarray of bool
-        False where the band holds no frequency bin of the record (too short, or above Nyquist);
-        its RMS is then NaN rather than a misleading zero.
+        False where the band has no level: it is narrower than the frequency resolution
+        ``1/T`` of the record (too short), reaches above Nyquist, or lies wholly outside
+        ``content_range_hz`` (a prediction knows nothing there). Its RMS and levels are then
+        NaN rather than a misleading number.
     complete : ndarray of bool
         False where the band reaches beyond the frequency range the record is known to contain
         (``content_range_hz``, e.g. the 1-300 Hz of a prediction): its level is a lower bound.
+    averaging : str, default: "record"
+        The averaging time, one of `BAND_AVERAGINGS`.
+    averaging_time_s : float, default: nan
+        The record duration (``"record"``), the passage duration (``"passage"``) or the time
+        constant of the running RMS (``"max_slow"``, ``"max_fast"``), s.
+    span_s : (float, float) or None, default: None
+        For ``"record"`` and ``"passage"``: start and end of the averaged span, s from the
+        first sample (end exclusive).
     """
 
     nominal_hz: np.ndarray
@@ -122,12 +148,67 @@ class BandLevels:
     level_vdb: np.ndarray
     resolved: np.ndarray
     complete: np.ndarray
+    averaging: str = "record"
+    averaging_time_s: float = float("nan")
+    span_s: tuple[float, float] | None = None
+
+
+def _cell_weights(frequency_hz: np.ndarray, df_hz: float, lower_hz: float,
+                  upper_hz: float) -> np.ndarray:
+    """Fraction of each DFT cell ``[f_k - df/2, f_k + df/2]`` inside ``[lower, upper)``.
+
+    The 0 Hz bin (the record's mean) belongs to no band.
+    """
+    left = np.maximum(frequency_hz - df_hz / 2, lower_hz)
+    right = np.minimum(frequency_hz + df_hz / 2, upper_hz)
+    w = np.clip((right - left) / df_hz, 0.0, 1.0)
+    w[0] = 0.0
+    return w
+
+
+def _check_content_range(content_range_hz) -> tuple[float, float] | None:
+    if content_range_hz is None:
+        return None
+    try:
+        lo, hi = (float(c) for c in content_range_hz)
+    except (TypeError, ValueError):
+        raise TypeError(f"content_range_hz must be a pair (low_hz, high_hz), got "
+                        f"{content_range_hz!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise ValueError(f"content_range_hz must be (low, high) with 0 <= low < high Hz, "
+                         f"got {content_range_hz!r}")
+    return lo, hi
+
+
+def passage_span(velocity_m_s, sample_rate_hz: float, *,
+                 threshold_db: float = PASSAGE_THRESHOLD_DB) -> tuple[int, int]:
+    """Sample span of the passage: the fast running level within `threshold_db` of its maximum.
+
+    The fast (0.125 s) exponential running RMS of the broadband record (ISO 2631-1 eq. 2)
+    follows the event closely; the passage runs from its first to its last sample at or above
+    ``max - threshold_db``, the "10 dB down" duration of an event.
+
+    Returns
+    -------
+    start, stop : int
+        Sample indices, stop exclusive.
+    """
+    v = _check_record(velocity_m_s, sample_rate_hz)
+    if not (np.isfinite(threshold_db) and threshold_db > 0):
+        raise ValueError(f"threshold_db must be finite and > 0 dB, got {threshold_db!r}")
+    fast = running_rms(v, sample_rate_hz, time_constant_s=FAST_TIME_CONSTANT_S)
+    if fast.max() == 0:
+        return 0, v.size
+    above = np.flatnonzero(fast >= fast.max() * 10 ** (-threshold_db / 20))
+    return int(above[0]), int(above[-1]) + 1
 
 
 def band_levels(velocity_m_s, sample_rate_hz: float, *, f_low_hz: float = 1.0,
                 f_high_hz: float = 315.0,
-                content_range_hz: tuple[float, float] | None = None) -> BandLevels:
-    """One-third-octave band levels of a velocity record (whole-record average).
+                content_range_hz: tuple[float, float] | None = None,
+                averaging: str = "record",
+                passage_s: tuple[float, float] | None = None) -> BandLevels:
+    """One-third-octave band levels of a velocity record (module docstring).
 
     Parameters
     ----------
@@ -139,34 +220,101 @@ def band_levels(velocity_m_s, sample_rate_hz: float, *, f_low_hz: float = 1.0,
         Nominal centres of the first and last band, Hz.
     content_range_hz : (float, float), optional
         Frequency range the record contains (a synthesised history is band limited); bands
-        not inside it are flagged incomplete. Default: the whole band table is complete.
+        not wholly inside it are flagged incomplete, bands wholly outside it get NaN. Default:
+        the whole band table is complete.
+    averaging : str, default: "record"
+        One of `BAND_AVERAGINGS`:
+
+        - ``"record"``: mean square over the whole record, ``L_eq,T``. The default because it
+          is the only one whose band mean squares add up to the record's mean square exactly
+          and that needs no threshold; compare records of like duration.
+        - ``"passage"``: mean square of the band signal over the passage, the span where the
+          fast running level is within 10 dB of its maximum (`passage_span`), or `passage_s`.
+          Independent of the quiet time around the event.
+        - ``"max_slow"``, ``"max_fast"``: maximum of the exponential running RMS (1 s, 0.125 s)
+          of the band signal, as a running-level analyser reads (the record starts from rest).
+    passage_s : (float, float), optional
+        Explicit passage span for ``averaging="passage"``, s from the first sample.
 
     Returns
     -------
     BandLevels
+
+    Notes
+    -----
+    The band signals of ``"passage"`` and ``"max_*"`` are the inverse DFT of ``sqrt(w_k) V_k``,
+    ``w_k`` the fraction of cell ``k`` in the band: their mean squares over the record equal the
+    ``"record"`` levels, and the record is treated as periodic (it is, for a synthesised
+    passage: its harmonics are ``k / T``).
     """
     v = _check_record(velocity_m_s, sample_rate_hz)
+    if averaging not in BAND_AVERAGINGS:
+        raise ValueError(f"averaging must be one of {BAND_AVERAGINGS}, got {averaging!r}")
+    if passage_s is not None and averaging != "passage":
+        raise ValueError(f"passage_s is only used with averaging='passage', got "
+                         f"averaging={averaging!r}; drop passage_s or set averaging='passage'")
+    content = _check_content_range(content_range_hz)
     nominal, exact, lower, upper = third_octave_bands(f_low_hz, f_high_hz)
-    f, pxx = scipy.signal.periodogram(v, fs=sample_rate_hz, window="hann", detrend=False,
-                                      scaling="density")
-    df = f[1] - f[0]
-    # bin k belongs to the band whose edges enclose f_k (half-open, lower edge included)
-    inside = (f[None, :] >= lower[:, None]) & (f[None, :] < upper[:, None])
-    resolved = inside.any(axis=1) & (upper <= sample_rate_hz / 2)
-    mean_square = (inside * pxx[None, :]).sum(axis=1) * df
+    n = v.size
+    duration = n / sample_rate_hz
+    spectrum = np.fft.rfft(v)
+    f = np.fft.rfftfreq(n, d=1.0 / sample_rate_hz)
+    df = 1.0 / duration
+    resolved = ((upper - lower) >= df * (1 - 1e-9)) & (upper <= sample_rate_hz / 2)
+    if content is None:
+        complete = np.ones(nominal.size, dtype=bool)
+    else:
+        lo, hi = content
+        complete = (lower >= lo * (1 - 1e-9)) & (upper <= hi * (1 + 1e-9))
+        resolved &= (upper > lo) & (lower < hi)
+    span = None
+    if averaging == "record":
+        # one-sided power of each bin (Parseval: sum over all bins = mean square)
+        power = 2.0 * np.abs(spectrum) ** 2 / n ** 2
+        power[0] /= 2.0
+        if n % 2 == 0:
+            power[-1] /= 2.0
+        mean_square = np.array([np.dot(_cell_weights(f, df, a, b), power)
+                                for a, b in zip(lower, upper)])
+        span, time_s = (0.0, duration), duration
+    else:
+        if averaging == "passage":
+            if passage_s is None:
+                start, stop = passage_span(v, sample_rate_hz)
+            else:
+                start, stop = _span_samples(passage_s, n, sample_rate_hz)
+            span = (start / sample_rate_hz, stop / sample_rate_hz)
+            time_s = (stop - start) / sample_rate_hz
+        else:
+            time_s = SLOW_TIME_CONSTANT_S if averaging == "max_slow" else FAST_TIME_CONSTANT_S
+        mean_square = np.empty(nominal.size)
+        for b, (a, c) in enumerate(zip(lower, upper)):
+            band = np.fft.irfft(np.sqrt(_cell_weights(f, df, a, c)) * spectrum, n)
+            if averaging == "passage":
+                mean_square[b] = np.mean(band[start:stop] ** 2)
+            else:
+                mean_square[b] = running_rms(band, sample_rate_hz,
+                                             time_constant_s=time_s).max() ** 2
     rms = np.where(resolved, np.sqrt(mean_square), np.nan)
     with np.errstate(divide="ignore"):
         level_db = 20 * np.log10(rms / REFERENCE_VELOCITY_DB_M_S)
         level_vdb = 20 * np.log10(rms / REFERENCE_VELOCITY_VDB_M_S)
-    if content_range_hz is None:
-        complete = np.ones(nominal.size, dtype=bool)
-    else:
-        lo, hi = content_range_hz
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-            raise ValueError(f"content_range_hz must be (low, high) with 0 <= low < high Hz, "
-                             f"got {content_range_hz!r}")
-        complete = (lower >= lo * (1 - 1e-9)) & (upper <= hi * (1 + 1e-9))
-    return BandLevels(nominal, exact, lower, upper, rms, level_db, level_vdb, resolved, complete)
+    return BandLevels(nominal, exact, lower, upper, rms, level_db, level_vdb, resolved, complete,
+                      averaging=averaging, averaging_time_s=float(time_s), span_s=span)
+
+
+def _span_samples(passage_s, n: int, sample_rate_hz: float) -> tuple[int, int]:
+    try:
+        t0, t1 = (float(t) for t in passage_s)
+    except (TypeError, ValueError):
+        raise TypeError(f"passage_s must be a pair (start_s, end_s), got {passage_s!r}") from None
+    duration = n / sample_rate_hz
+    if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1 <= duration * (1 + 1e-12)):
+        raise ValueError(f"passage_s must be (start, end) with 0 <= start < end <= "
+                         f"{duration:g} s (the record), got {passage_s!r}")
+    start = int(round(t0 * sample_rate_hz))
+    stop = max(start + 1, min(n, int(round(t1 * sample_rate_hz))))
+    return start, stop
 
 
 def running_rms(velocity_m_s, sample_rate_hz: float, *,
@@ -249,6 +397,9 @@ class VibrationMetrics:
     psd_frequency_hz, psd_m2_s2_hz : ndarray
         Welch PSD.
     bands : BandLevels
+        Band levels over the whole record (``averaging="record"``).
+    band_sets : dict of str to BandLevels
+        The band levels for every averaging of `BAND_AVERAGINGS`, keyed by it.
     """
 
     sample_rate_hz: float
@@ -263,6 +414,7 @@ class VibrationMetrics:
     psd_frequency_hz: np.ndarray
     psd_m2_s2_hz: np.ndarray
     bands: BandLevels
+    band_sets: dict = field(default_factory=dict)
 
     @property
     def max_rms_slow_vdb(self) -> float:
@@ -309,6 +461,9 @@ def vibration_metrics(velocity_m_s, sample_rate_hz: float, *, psd_segment_s: flo
     fast = running_rms(v, sample_rate_hz, time_constant_s=FAST_TIME_CONSTANT_S)
     f_amp, amp = amplitude_spectrum(v, sample_rate_hz)
     f_psd, psd = velocity_psd(v, sample_rate_hz, segment_s=psd_segment_s)
+    sets = {a: band_levels(v, sample_rate_hz, f_low_hz=f_low_hz, f_high_hz=f_high_hz,
+                           content_range_hz=content_range_hz, averaging=a)
+            for a in BAND_AVERAGINGS}
     return VibrationMetrics(
         sample_rate_hz=float(sample_rate_hz),
         ppv_m_s=float(np.max(np.abs(v))),
@@ -321,6 +476,6 @@ def vibration_metrics(velocity_m_s, sample_rate_hz: float, *, psd_segment_s: flo
         spectrum_amplitude_m_s=amp,
         psd_frequency_hz=f_psd,
         psd_m2_s2_hz=psd,
-        bands=band_levels(v, sample_rate_hz, f_low_hz=f_low_hz, f_high_hz=f_high_hz,
-                          content_range_hz=content_range_hz),
+        bands=sets["record"],
+        band_sets=sets,
     )
