@@ -42,11 +42,13 @@ exactly that, the train entering and leaving the modelled stretch.
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 from tqdm.auto import tqdm
 
 from .psd import RESPONSE_SUMS
@@ -126,7 +128,8 @@ def random_phases(count: int, seed: int) -> np.ndarray:
 
 
 def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *,
-            derivatives: tuple[int, ...] = (0,), progress: bool = False) -> np.ndarray:
+            derivatives: tuple[int, ...] = (0,), offset_rate_m_s: float = 0.0,
+            progress: bool = False) -> np.ndarray:
     """Moving-observer composition: one directly evaluated sample per observer position.
 
     Parameters
@@ -145,13 +148,20 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
         Random phase of each harmonic, the same for all positions.
     derivatives : tuple of int, default: (0,)
         Time-derivative orders to return: 0 displacement, 1 velocity, 2 acceleration.
+    offset_rate_m_s : float, default: 0.0
+        ``d offset / dt``, m/s (``-V`` for a passage). Non-zero, the derivatives are total time
+        derivatives of the composed displacement, with the convective terms of the offset's
+        motion (module docstring), and `amplitude` must accept ``order=m`` and return the
+        m-th derivative of ``A_k`` along the offset (m <= the highest derivative asked).
+        Zero, ``A_k`` is held fixed: the derivative of each position's own history.
     progress : bool, default: False
         Show a tqdm bar over the blocks of samples.
 
     Returns
     -------
     ndarray, shape (len(derivatives), nt)
-        ``Re sum_k A_k(offset_n) (i 2 pi f_k)^d exp(i (2 pi f_k t_n + phi_k))``.
+        ``Re sum_k D^d [A_k(offset(t)) exp(i (2 pi f_k t + phi_k))]`` at ``t_n``, with
+        ``D^d = sum_m binom(d, m) r^m A_k^(m) (i 2 pi f_k)^(d-m)``, ``r = offset_rate_m_s``.
 
     Notes
     -----
@@ -174,8 +184,15 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
         raise ValueError("frequency_hz must be >= 0 Hz")
     if not derivatives or any(d not in (0, 1, 2) for d in derivatives):
         raise ValueError(f"derivatives must be orders among 0, 1, 2, got {derivatives!r}")
+    rate = float(offset_rate_m_s)
+    if not np.isfinite(rate):
+        raise ValueError(f"offset_rate_m_s must be finite (m/s), got {offset_rate_m_s!r}")
     omega = 2.0 * np.pi * f
-    factors = np.array([(1j * omega) ** d for d in derivatives])  # (nd, nf)
+    # term (d, m): binom(d, m) r^m (i w)^(d - m) multiplies the m-th offset derivative of A
+    orders = range(max(derivatives) + 1) if rate != 0.0 else range(1)
+    factors = {m: np.array([math.comb(d, m) * rate ** m * (1j * omega) ** (d - m)
+                            if d >= m else np.zeros(omega.size, dtype=complex)
+                            for d in derivatives]) for m in orders}  # each (nd, nf)
     out = np.empty((len(derivatives), t.size))
     block = max(1, min(t.size, _BLOCK_ELEMENTS // max(1, f.size)))
     uniform = t.size > 1 and np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0.0)
@@ -184,17 +201,21 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
     for start in tqdm(range(0, t.size, block), disable=not progress, desc="passage samples",
                       unit="block"):
         stop = min(start + block, t.size)
-        a = np.asarray(amplitude(f, x[start:stop]))
-        if a.shape != (stop - start, f.size):
-            raise ValueError(f"amplitude returned shape {a.shape}, expected "
-                             f"{(stop - start, f.size)}")
-        if uniform:
-            a = a * steps[:stop - start]
-            block_factors = factors * np.exp(1j * (omega * t[start] + phi))
-        else:
-            a = a * np.exp(1j * (np.outer(t[start:stop], omega) + phi))
-            block_factors = factors
-        out[:, start:stop] = (a @ block_factors.T).real.T
+        total = np.zeros((len(derivatives), stop - start), dtype=complex)
+        for m in orders:
+            a = np.asarray(amplitude(f, x[start:stop]) if m == 0
+                           else amplitude(f, x[start:stop], order=m))
+            if a.shape != (stop - start, f.size):
+                raise ValueError(f"amplitude returned shape {a.shape}, expected "
+                                 f"{(stop - start, f.size)}")
+            if uniform:
+                a = a * steps[:stop - start]
+                block_factors = factors[m] * np.exp(1j * (omega * t[start] + phi))
+            else:
+                a = a * np.exp(1j * (np.outer(t[start:stop], omega) + phi))
+                block_factors = factors[m]
+            total += (a @ block_factors.T).T
+        out[:, start:stop] = total.real
     return out
 
 
@@ -241,7 +262,7 @@ class ResponseSpectra:
         return self.values
 
     def amplitude(self, roughness_psd: Callable, frequency_hz, df_hz: float) -> Callable:
-        """Spectral amplitude callable for `compose`, linear in frequency and in offset.
+        """Spectral amplitude callable for `compose`: linear in frequency, cubic spline in offset.
 
         Parameters
         ----------
@@ -255,8 +276,20 @@ class ResponseSpectra:
         Returns
         -------
         callable
-            ``evaluate(frequency_hz, offsets_m) -> (n, nk)`` for these harmonics; zero at
-            offsets outside the table.
+            ``evaluate(frequency_hz, offsets_m, order=0) -> (n, nk)``: ``A_k`` (``order=0``) or
+            its first or second derivative along the offset (per m, per m^2) for these
+            harmonics; zero at offsets outside the table.
+
+        Notes
+        -----
+        Along the offset ``A_k`` is the natural cubic spline through the tabulated values
+        (``T``, or ``sqrt(P)`` for the incoherent sum): twice continuously differentiable, so
+        the composed displacement has exact first and second time derivatives (velocity and
+        acceleration with their convective terms), and it converges as ``h^4`` (value),
+        ``h^3`` (slope), ``h^2`` (curvature) in the step ``h``. The spline is held as its values
+        and second derivatives ("moments") at the nodes, two tables instead of four
+        coefficients, and evaluated in the moment form (e.g. Press et al., Numerical Recipes,
+        §3.3); scipy's CubicSpline would store four.
         """
         harmonics = np.asarray(frequency_hz, dtype=float)
         scale = np.sqrt(2.0 * np.asarray(roughness_psd(harmonics), dtype=float) * df_hz)
@@ -266,22 +299,53 @@ class ResponseSpectra:
         else:
             in_f = scale[:, None] * np.sqrt(np.maximum(in_f, 0.0))
         rows = np.ascontiguousarray(in_f.T)  # (nx, nk): gathering offsets reads whole rows
+        del in_f
         step = self.offset_m[1] - self.offset_m[0]
+        moments = _spline_moments(rows, step)
 
-        def evaluate(frequency: np.ndarray, offsets_m: np.ndarray) -> np.ndarray:
+        def evaluate(frequency: np.ndarray, offsets_m: np.ndarray, order: int = 0) -> np.ndarray:
             if frequency.shape != harmonics.shape or not np.array_equal(frequency, harmonics):
                 raise ValueError("evaluate() serves the harmonics it was built for only")
+            if order not in (0, 1, 2):
+                raise ValueError(f"order must be 0, 1 or 2 (derivative along the offset), "
+                                 f"got {order!r}")
             position = (np.asarray(offsets_m, dtype=float) - self.offset_m[0]) / step
             inside = (position >= -1e-9) & (position <= self.offset_m.size - 1 + 1e-9)
             j = np.clip(np.floor(position).astype(int), 0, self.offset_m.size - 2)
-            w = (np.clip(position - j, 0.0, 1.0) * inside)[:, None]
-            lower, upper = rows[j], rows[j + 1]
-            lower *= (1.0 - w) * inside[:, None]
-            upper *= w
-            lower += upper
-            return lower
+            w = np.clip(position - j, 0.0, 1.0)[:, None]
+            v = 1.0 - w
+            if order == 0:
+                out = v * rows[j] + w * rows[j + 1]
+                out += (step ** 2 / 6) * ((v ** 3 - v) * moments[j] + (w ** 3 - w) * moments[j + 1])
+            elif order == 1:
+                out = (rows[j + 1] - rows[j]) / step
+                out += (step / 6) * ((1 - 3 * v ** 2) * moments[j] + (3 * w ** 2 - 1) * moments[j + 1])
+            else:
+                out = v * moments[j] + w * moments[j + 1]
+            out *= inside[:, None]
+            return out
 
         return evaluate
+
+
+def _spline_moments(values: np.ndarray, step: float) -> np.ndarray:
+    """Second derivatives at the nodes of the natural cubic spline through ``values`` (nx, ...).
+
+    Uniform step ``h``: ``M_{j-1} + 4 M_j + M_{j+1} = 6 (y_{j+1} - 2 y_j + y_{j-1}) / h^2`` with
+    ``M_0 = M_{n-1} = 0`` (the response vanishes at the ends of the table), one tridiagonal
+    solve (scipy.linalg.solve_banded) for every column.
+    """
+    n = values.shape[0]
+    moments = np.zeros_like(values)
+    if n < 3:
+        return moments
+    rhs = (values[2:] - 2.0 * values[1:-1] + values[:-2]) * (6.0 / step ** 2)
+    bands = np.empty((3, n - 2))
+    bands[0], bands[1], bands[2] = 1.0, 4.0, 1.0
+    moments[1:-1] = scipy.linalg.solve_banded((1, 1), bands, rhs.reshape(n - 2, -1),
+                                              overwrite_b=True,
+                                              check_finite=False).reshape(rhs.shape)
+    return moments
 
 
 def _interp_frequency(grid_hz: np.ndarray, table: np.ndarray, frequency_hz) -> np.ndarray:
@@ -358,10 +422,12 @@ class Passage:
     offset_m : ndarray, shape (nt,)
         Observer offset from the train frame origin, ``-V t``, m.
     displacement_m, velocity_m_s : ndarray, shape (nt,)
-        Vertical displacement (positive down) and velocity.
+        Vertical displacement (positive down) and velocity, its exact time derivative.
     frequency_hz : ndarray
         Synthesis harmonics, Hz.
     settings : PassageSettings
+    acceleration_m_s2 : ndarray, shape (nt,), or None
+        Vertical acceleration, the exact second time derivative of the displacement.
     """
 
     time_s: np.ndarray
@@ -370,6 +436,7 @@ class Passage:
     velocity_m_s: np.ndarray
     frequency_hz: np.ndarray
     settings: PassageSettings
+    acceleration_m_s2: np.ndarray | None = None
 
 
 def passage_window(pad_position_m, max_distance_m: float,
@@ -400,7 +467,7 @@ def passage_window(pad_position_m, max_distance_m: float,
 def synthesise_passage(spectra: ResponseSpectra, roughness_psd: Callable,
                        settings: PassageSettings, time_s, *,
                        progress: bool = False) -> Passage:
-    """Compose displacement and velocity at a fixed receiver for one train passage.
+    """Compose displacement, velocity and acceleration at a fixed receiver for one passage.
 
     Parameters
     ----------
@@ -433,7 +500,8 @@ def synthesise_passage(spectra: ResponseSpectra, roughness_psd: Callable,
                          f"{spectra.offset_m[-1]:.3f}] m")
     logger.info("passage: %d samples, %d harmonics (df = %.4g Hz), seed %d, %s sum",
                 t.size, f.size, 1.0 / duration, settings.seed, spectra.response_sum)
-    u, v = compose(t, offsets, f, amplitude, phases, derivatives=(0, 1), progress=progress)
+    u, v, a = compose(t, offsets, f, amplitude, phases, derivatives=(0, 1, 2),
+                      offset_rate_m_s=-settings.speed_m_s, progress=progress)
     edge = max(abs(v[0]), abs(v[-1]))
     peak = np.max(np.abs(v))
     if peak > 0 and edge > 0.05 * peak:
@@ -441,4 +509,4 @@ def synthesise_passage(spectra: ResponseSpectra, roughness_psd: Callable,
             f"the velocity at the ends of the passage is {100 * edge / peak:.0f} % of its peak: "
             f"the record is cut by the modelled length of the soil FRF or by duration_s; "
             f"extend the FRF distance range or the duration", stacklevel=2)
-    return Passage(t, offsets, u, v, f, settings)
+    return Passage(t, offsets, u, v, f, settings, acceleration_m_s2=a)

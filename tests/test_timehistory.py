@@ -11,6 +11,8 @@ evaluated in closed form by residues (two roots of the quartic on each side of t
 axis). At V = 0 it is the textbook receptance beta/(2 k_eff) exp(-beta|x|)(cos + sin) of a
 fixed load; the reciprocity composition samples that fixed-load field at the observer position
 -V t, so it must agree with the moving load up to the Doppler terms, of order V kappa / omega.
+At the fixed point x = 0 the exact velocity is d/dt [W(-V t) e^(i w t)] = (i w W - V W') e^(i w t),
+W' = F/(2 pi) int (-i kappa) exp(-i kappa xi) / D dkappa: the same residues times -i kappa.
 """
 
 import numpy as np
@@ -35,18 +37,27 @@ def winkler_receptance(frequency_hz, distance_m):
     return beta / (2 * k_eff) * np.exp(-beta * x) * (np.cos(beta * x) + np.sin(beta * x))
 
 
-def moving_load_receptance(frequency_hz, speed_m_s, xi_m):
-    """Steady response W(xi) to a unit harmonic load moving at V, by residues, m/N."""
+def moving_load_shapes(frequency_hz, speed_m_s, xi_m, orders=(0,)):
+    """Steady response W(xi) to a unit harmonic load moving at V, by residues, m/N, and its
+    derivatives along xi of the given orders (m/N per m^order): a list, one per order."""
     w, v = 2 * np.pi * frequency_hz, speed_m_s
     roots = np.roots([EI, 0.0, -MU * v ** 2, -2 * MU * w * v + 1j * C * v,
                       K - MU * w ** 2 + 1j * C * w])
     d_prime = lambda k: 4 * EI * k ** 3 - 2 * MU * v ** 2 * k - 2 * MU * w * v + 1j * C * v
     xi = np.asarray(xi_m, float)
-    ahead = -1j * sum(np.exp(-1j * k * np.maximum(xi, 0)) / d_prime(k)
-                      for k in roots[roots.imag < 0])
-    behind = 1j * sum(np.exp(-1j * k * np.minimum(xi, 0)) / d_prime(k)
-                      for k in roots[roots.imag > 0])
-    return np.where(xi >= 0, ahead, behind)
+    ahead, behind = xi >= 0, xi < 0
+    shapes = [np.zeros(xi.shape, complex) for _ in orders]
+    for k in roots:
+        side = ahead if k.imag < 0 else behind  # decaying away from the load on its side
+        e = (-1j if k.imag < 0 else 1j) * np.exp(-1j * k * xi[side]) / d_prime(k)
+        for shape, order in zip(shapes, orders):
+            shape[side] += (-1j * k) ** order * e
+    return shapes
+
+
+def moving_load_receptance(frequency_hz, speed_m_s, xi_m, order=0):
+    """W(xi) (or its derivative of the given order) of `moving_load_shapes`."""
+    return moving_load_shapes(frequency_hz, speed_m_s, xi_m, (order,))[0]
 
 
 @pytest.mark.parametrize("frequency_hz", [0.5, 20.0, 150.0, 245.0, 400.0])
@@ -76,6 +87,75 @@ def test_composition_matches_harmonic_load_moving_on_winkler_beam(frequency_hz,
     assert errors[1] / errors[0] == pytest.approx(2.0, rel=0.1)
 
 
+def test_residue_derivative_is_the_slope_of_the_residue_solution():
+    xi = np.linspace(-6.0, 6.0, 25) + 0.013  # off the load, where W is smooth
+    h = 1e-4
+    for v in (10.0, 30.0):
+        slope = (moving_load_receptance(30.0, v, xi + h)
+                 - moving_load_receptance(30.0, v, xi - h)) / (2 * h)
+        exact = moving_load_receptance(30.0, v, xi, order=1)
+        np.testing.assert_allclose(slope, exact, rtol=0, atol=1e-6 * np.abs(exact).max())
+
+
+def _exact_moving_histories(frequency_hz, speed, t, phase):
+    """Displacement, velocity, acceleration at x = 0 under the moving harmonic load."""
+    w, xi = 2 * np.pi * frequency_hz, -speed * t
+    shape = moving_load_shapes(frequency_hz, speed, xi, (0, 1, 2))
+    e = np.exp(1j * (w * t + phase))
+    return (np.real(shape[0] * e), np.real((1j * w * shape[0] - speed * shape[1]) * e),
+            np.real(((1j * w) ** 2 * shape[0] - 2j * w * speed * shape[1]
+                     + speed ** 2 * shape[2]) * e))
+
+
+@pytest.mark.parametrize("speed,frequency_hz", [(10.0, 10.0), (10.0, 20.0), (10.0, 50.0),
+                                                (10.0, 100.0), (30.0, 10.0), (30.0, 50.0)])
+def test_velocity_and_acceleration_include_the_convective_term(speed, frequency_hz):
+    """Through the project's table (0.05 m, cubic spline along the offset): the velocity and
+    acceleration are the time derivatives of the composed displacement, within 1 % of their
+    peaks of the exact moving load at 10-100 Hz (10 m/s) and at 10, 50 Hz (30 m/s)."""
+    fs, phase = 4096.0, 0.7
+    offsets = np.arange(-15.0, 15.0 + 1e-9, 0.05)
+    grid = np.array([frequency_hz - 1.0, frequency_hz, frequency_hz + 1.0])
+    spectra = th.pad_response_spectra(grid, [0.0], np.ones((3, 1)), winkler_receptance,
+                                      offsets, response_sum="coherent")
+    # G_D = 1/(2 df): unit amplitude of the one harmonic
+    amplitude = spectra.amplitude(lambda f: np.full_like(f, 0.5), np.array([frequency_hz]), 1.0)
+    half = int(14.0 / speed * fs)
+    t = np.arange(-half, half) / fs
+    composed = th.compose(t, -speed * t, [frequency_hz], amplitude, [phase],
+                          derivatives=(0, 1, 2), offset_rate_m_s=-speed)
+    exact = _exact_moving_histories(frequency_hz, speed, t, phase)
+    errors = [np.max(np.abs(c - e)) / np.max(np.abs(e)) for c, e in zip(composed, exact)]
+    assert errors[1] < 0.01 and errors[2] < 0.01
+    # the derivatives add nothing to the composition's own (Doppler) error of the displacement
+    assert errors[1] < 1.2 * errors[0] + 1e-4 and errors[2] < 1.6 * errors[0] + 1e-4
+    # without the convective term the velocity is off by far more (17.5 % of peak at 10 Hz)
+    frozen = th.compose(t, -speed * t, [frequency_hz], amplitude, [phase], derivatives=(1,))[0]
+    assert np.max(np.abs(frozen - exact[1])) / np.max(np.abs(exact[1])) > 4 * errors[1]
+
+
+def test_offset_spline_converges_at_its_rates():
+    """Values, slope and curvature of the offset spline: errors fall as h^4, h^3, h^2."""
+    shape = lambda x: np.exp(-(x / 2.0) ** 2) * np.cos(1.3 * x)
+    slope = lambda x: np.exp(-(x / 2.0) ** 2) * (-x / 2.0 * np.cos(1.3 * x)
+                                                 - 1.3 * np.sin(1.3 * x))
+    curvature = lambda x: np.gradient(slope(x), x)  # reference only on a very fine grid
+    fine = np.linspace(-8.0, 8.0, 160001)
+    references = [shape(fine), slope(fine), curvature(fine)]
+    test_at = (np.abs(fine) < 6.0) & (np.arange(fine.size) % 7 == 3)
+    errors = []
+    for h in (0.2, 0.1):
+        offsets = np.arange(-12.0, 12.0 + 1e-9, h)
+        spectra = th.ResponseSpectra(np.array([1.0, 2.0]), offsets, "coherent",
+                                     np.vstack([shape(offsets)] * 2).astype(complex))
+        amplitude = spectra.amplitude(lambda f: np.full_like(f, 0.5), np.array([1.5]), 1.0)
+        errors.append([np.max(np.abs(amplitude(np.array([1.5]), fine[test_at], order=m)[:, 0]
+                                     - references[m][test_at])) for m in range(3)])
+    rates = np.log2(np.array(errors[0]) / np.array(errors[1]))
+    assert rates[0] > 3.7 and rates[1] > 2.7 and rates[2] > 1.8
+    assert errors[1][1] < 1e-4
+
+
 def test_random_passage_matches_moving_load_on_winkler_beam():
     """Full pipeline (tabulated spectra, shared random phases) against the exact moving load."""
     speed = 5.0
@@ -92,13 +172,14 @@ def test_random_passage_matches_moving_load_on_winkler_beam():
     f = passage.frequency_hz
     phases = th.random_phases(f.size, settings.seed)
     df = f[1] - f[0]
-    exact = np.zeros_like(t)
+    exact = np.zeros((3, t.size))
     for fk, pk in zip(f, phases):
-        w = moving_load_receptance(fk, speed, -speed * t)
-        exact += np.sqrt(2 * roughness(fk) * df) * np.real(
-            w * np.exp(1j * (2 * np.pi * fk * t + pk)))
-    error = np.sqrt(np.mean((passage.displacement_m - exact) ** 2) / np.mean(exact ** 2))
-    assert error < 0.01
+        exact += np.sqrt(2 * roughness(fk) * df) * np.array(
+            _exact_moving_histories(fk, speed, t, pk))
+    for k, composed in enumerate((passage.displacement_m, passage.velocity_m_s,
+                                  passage.acceleration_m_s2)):
+        error = np.sqrt(np.mean((composed - exact[k]) ** 2) / np.mean(exact[k] ** 2))
+        assert error < 0.01
     # the harmonics are shared: a different seed is a different realisation
     other = th.synthesise_passage(spectra, roughness,
                                   th.PassageSettings(speed_m_s=speed, sample_rate_hz=512.0,
