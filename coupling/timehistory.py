@@ -151,8 +151,9 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
     offset_rate_m_s : float, default: 0.0
         ``d offset / dt``, m/s (``-V`` for a passage). Non-zero, the derivatives are total time
         derivatives of the composed displacement, with the convective terms of the offset's
-        motion (module docstring), and `amplitude` must accept ``order=m`` and return the
-        m-th derivative of ``A_k`` along the offset (m <= the highest derivative asked).
+        motion (module docstring), and `amplitude` must accept ``order=(0, 1, ...)`` and return
+        the list of ``A_k`` and its derivatives along the offset up to the highest time
+        derivative asked.
         Zero, ``A_k`` is held fixed: the derivative of each position's own history.
     progress : bool, default: False
         Show a tqdm bar over the blocks of samples.
@@ -198,23 +199,35 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
     uniform = t.size > 1 and np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0.0)
     if uniform:
         steps = np.exp(1j * np.outer((t[1] - t[0]) * np.arange(block), omega))  # (block, nf)
+    basis = getattr(amplitude, "basis", None) if len(orders) > 1 else None
     for start in tqdm(range(0, t.size, block), disable=not progress, desc="passage samples",
                       unit="block"):
         stop = min(start + block, t.size)
-        total = np.zeros((len(derivatives), stop - start), dtype=complex)
-        for m in orders:
-            a = np.asarray(amplitude(f, x[start:stop]) if m == 0
-                           else amplitude(f, x[start:stop], order=m))
-            if a.shape != (stop - start, f.size):
-                raise ValueError(f"amplitude returned shape {a.shape}, expected "
-                                 f"{(stop - start, f.size)}")
-            if uniform:
-                a = a * steps[:stop - start]
-                block_factors = factors[m] * np.exp(1j * (omega * t[start] + phi))
-            else:
-                a = a * np.exp(1j * (np.outer(t[start:stop], omega) + phi))
-                block_factors = factors[m]
-            total += (a @ block_factors.T).T
+        nb = stop - start
+        if uniform:
+            phase = steps[:nb]
+            shift = np.exp(1j * (omega * t[start] + phi))
+        else:
+            phase = np.exp(1j * (np.outer(t[start:stop], omega) + phi))
+            shift = np.ones(f.size)
+        total = np.zeros((len(derivatives), nb), dtype=complex)
+        if basis is not None:
+            # A^(m) = sum_c weight[m, c] table_c: one phase product and one product with all
+            # (m, d) factors per table, instead of one per derivative order
+            weights, tables = basis(f, x[start:stop], tuple(orders))
+            stacked = np.concatenate([factors[m] * shift for m in orders])  # (nm nd, nf)
+            for c, table in enumerate(tables):
+                r = ((table * phase) @ stacked.T).reshape(nb, len(orders), len(derivatives))
+                total += np.einsum("mb,bmd->db", weights[:, c], r)
+        else:
+            values = ([amplitude(f, x[start:stop])] if len(orders) == 1
+                      else amplitude(f, x[start:stop], order=tuple(orders)))
+            for m, a in zip(orders, values):
+                a = np.asarray(a)
+                if a.shape != (nb, f.size):
+                    raise ValueError(f"amplitude returned shape {a.shape}, expected "
+                                     f"{(nb, f.size)}")
+                total += ((a * phase) @ (factors[m] * shift).T).T
         out[:, start:stop] = total.real
     return out
 
@@ -278,7 +291,8 @@ class ResponseSpectra:
         callable
             ``evaluate(frequency_hz, offsets_m, order=0) -> (n, nk)``: ``A_k`` (``order=0``) or
             its first or second derivative along the offset (per m, per m^2) for these
-            harmonics; zero at offsets outside the table.
+            harmonics, or a list of them for a tuple of orders; zero at offsets outside the
+            table.
 
         Notes
         -----
@@ -303,28 +317,44 @@ class ResponseSpectra:
         step = self.offset_m[1] - self.offset_m[0]
         moments = _spline_moments(rows, step)
 
-        def evaluate(frequency: np.ndarray, offsets_m: np.ndarray, order: int = 0) -> np.ndarray:
+        def basis(frequency: np.ndarray, offsets_m: np.ndarray, orders: tuple[int, ...]):
+            """``A_k^(m)(x_b) = sum_c weights[m, c, b] tables[c][b, k]`` (moment form)."""
             if frequency.shape != harmonics.shape or not np.array_equal(frequency, harmonics):
                 raise ValueError("evaluate() serves the harmonics it was built for only")
-            if order not in (0, 1, 2):
-                raise ValueError(f"order must be 0, 1 or 2 (derivative along the offset), "
-                                 f"got {order!r}")
+            if not orders or any(m not in (0, 1, 2) for m in orders):
+                raise ValueError(f"order must be 0, 1 or 2 (derivative along the offset) or a "
+                                 f"tuple of them, got {orders!r}")
             position = (np.asarray(offsets_m, dtype=float) - self.offset_m[0]) / step
-            inside = (position >= -1e-9) & (position <= self.offset_m.size - 1 + 1e-9)
+            inside = ((position >= -1e-9)
+                      & (position <= self.offset_m.size - 1 + 1e-9)).astype(float)
             j = np.clip(np.floor(position).astype(int), 0, self.offset_m.size - 2)
-            w = np.clip(position - j, 0.0, 1.0)[:, None]
+            w = np.clip(position - j, 0.0, 1.0)
             v = 1.0 - w
-            if order == 0:
-                out = v * rows[j] + w * rows[j + 1]
-                out += (step ** 2 / 6) * ((v ** 3 - v) * moments[j] + (w ** 3 - w) * moments[j + 1])
-            elif order == 1:
-                out = (rows[j + 1] - rows[j]) / step
-                out += (step / 6) * ((1 - 3 * v ** 2) * moments[j] + (3 * w ** 2 - 1) * moments[j + 1])
-            else:
-                out = v * moments[j] + w * moments[j + 1]
-            out *= inside[:, None]
-            return out
+            zero = np.zeros_like(w)
+            weights = {
+                0: (v, w, step ** 2 / 6 * (v ** 3 - v), step ** 2 / 6 * (w ** 3 - w)),
+                1: (zero - 1.0 / step, zero + 1.0 / step, step / 6 * (1 - 3 * v ** 2),
+                    step / 6 * (3 * w ** 2 - 1)),
+                2: (zero, zero, v, w),
+            }
+            stacked = np.array([weights[m] for m in orders]) * inside  # (nm, 4, n)
+            tables = (np.take(rows, j, axis=0), np.take(rows, j + 1, axis=0),
+                      np.take(moments, j, axis=0), np.take(moments, j + 1, axis=0))
+            return stacked, tables
 
+        def evaluate(frequency: np.ndarray, offsets_m: np.ndarray, order=0):
+            orders = (order,) if np.isscalar(order) else tuple(order)
+            weights, tables = basis(frequency, offsets_m, orders)
+            out = []
+            for weight in weights:
+                total = np.zeros(tables[0].shape, dtype=rows.dtype)
+                for c, table in enumerate(tables):
+                    if np.any(weight[c]):
+                        total += weight[c][:, None] * table
+                out.append(total)
+            return out[0] if np.isscalar(order) else out
+
+        evaluate.basis = basis
         return evaluate
 
 
@@ -340,11 +370,10 @@ def _spline_moments(values: np.ndarray, step: float) -> np.ndarray:
     if n < 3:
         return moments
     rhs = (values[2:] - 2.0 * values[1:-1] + values[:-2]) * (6.0 / step ** 2)
-    bands = np.empty((3, n - 2))
-    bands[0], bands[1], bands[2] = 1.0, 4.0, 1.0
-    moments[1:-1] = scipy.linalg.solve_banded((1, 1), bands, rhs.reshape(n - 2, -1),
-                                              overwrite_b=True,
-                                              check_finite=False).reshape(rhs.shape)
+    bands = np.empty((2, n - 2))  # upper form of the symmetric positive definite [1 4 1]
+    bands[0], bands[1] = 1.0, 4.0
+    moments[1:-1] = scipy.linalg.solveh_banded(bands, rhs.reshape(n - 2, -1), overwrite_b=True,
+                                               check_finite=False).reshape(rhs.shape)
     return moments
 
 

@@ -134,6 +134,22 @@ def test_velocity_and_acceleration_include_the_convective_term(speed, frequency_
     assert np.max(np.abs(frozen - exact[1])) / np.max(np.abs(exact[1])) > 4 * errors[1]
 
 
+def test_compose_basis_path_equals_the_plain_callable():
+    """compose() uses the spline's basis form when it has one; a plain callable of the same
+    amplitudes (order= a tuple) gives the same samples."""
+    f = np.array([4.0, 9.5, 31.0])
+    offsets = np.arange(-6.0, 6.0 + 1e-9, 0.05)
+    spectra = th.pad_response_spectra(np.array([2.0, 40.0]), [-0.5, 0.5], np.ones((2, 2)),
+                                      winkler_receptance, offsets, response_sum="coherent")
+    amplitude = spectra.amplitude(lambda f: np.full_like(f, 1e-8), f, 0.25)
+    plain = lambda freq, x, order=0: amplitude(freq, x, order=order)
+    t = np.arange(-500, 500) / 512.0
+    kwargs = dict(derivatives=(0, 1, 2), offset_rate_m_s=-12.0)
+    fast = th.compose(t, -12.0 * t + 0.3, f, amplitude, [0.1, 2.0, 4.0], **kwargs)
+    slow = th.compose(t, -12.0 * t + 0.3, f, plain, [0.1, 2.0, 4.0], **kwargs)
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * np.abs(slow).max())
+
+
 def test_offset_spline_converges_at_its_rates():
     """Values, slope and curvature of the offset spline: errors fall as h^4, h^3, h^2."""
     shape = lambda x: np.exp(-(x / 2.0) ** 2) * np.cos(1.3 * x)
