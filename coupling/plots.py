@@ -124,17 +124,32 @@ def plot_spectra(path, series: Sequence[tuple[str, np.ndarray, np.ndarray]], *, 
 
 
 def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, title: str,
-                     ylabel: str = "velocity level (dB re 1e-9 m/s)") -> Path:
-    """One-third-octave band levels as grouped bars over the nominal band centres."""
+                     ylabel: str = "velocity level (dB re 1e-9 m/s)",
+                     incomplete: np.ndarray | None = None) -> Path:
+    """One-third-octave band levels as grouped bars over the nominal band centres.
+
+    NaN levels (bands outside the predicted frequency range) draw no bar; bands flagged in
+    `incomplete` (reaching beyond the predicted range: the level is a lower bound) are hatched
+    and their tick label starred, as in the report's table.
+    """
     plt = _pyplot()
     nominal = np.asarray(nominal_hz)
+    partial = (np.zeros(nominal.size, dtype=bool) if incomplete is None
+               else np.asarray(incomplete, dtype=bool))
     fig, ax = plt.subplots(figsize=(9, 4.5))
     width = 0.8 / max(1, len(series))
     x = np.arange(nominal.size)
     for k, (label, levels) in enumerate(series.items()):
-        ax.bar(x + (k - (len(series) - 1) / 2) * width, levels, width=width, label=label)
-    ax.set_xticks(x, [f"{f:g}" for f in nominal], rotation=90, fontsize="small")
-    ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
+        bars = ax.bar(x + (k - (len(series) - 1) / 2) * width, levels, width=width, label=label)
+        for bar, marked in zip(bars, partial):
+            if marked:
+                bar.set_hatch("//")
+                bar.set_alpha(0.5)
+    ax.set_xticks(x, [f"{f:g}" + ("*" if p else "") for f, p in zip(nominal, partial)],
+                  rotation=90, fontsize="small")
+    ax.set_xlabel("one-third-octave band, nominal centre (Hz)"
+                  + ("; * hatched: band reaches beyond the predicted range (lower bound)"
+                     if partial.any() else ""))
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     finite = np.concatenate([np.asarray(v)[np.isfinite(v)] for v in series.values()])

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import logging
 import os
 import warnings
@@ -295,10 +296,12 @@ def write_data(prediction: PredictionResult, out_dir, *,
     first = p.passages[p.receivers[0]]
     header, columns = ["time_s", "observer_offset_m"], [first.time_s, first.offset_m]
     for name in p.receivers:
-        header += [f"{name}_displacement_m", f"{name}_velocity_m_s"]
-        columns += [p.passages[name].displacement_m, p.passages[name].velocity_m_s]
+        header += [f"{name}_displacement_m", f"{name}_velocity_m_s", f"{name}_acceleration_m_s2"]
+        columns += [p.passages[name].displacement_m, p.passages[name].velocity_m_s,
+                    p.passages[name].acceleration_m_s2]
     files.append((f"passage at {p.settings.speed_m_s:g} m/s, seed {p.settings.seed}, "
-                  f"{p.settings.response_sum} sum; displacement positive down",
+                  f"{p.settings.response_sum} sum; displacement positive down, velocity and "
+                  f"acceleration its exact time derivatives",
                   _write_csv(out / "time_history.csv", header, columns)))
     # metrics, spectra, bands
     records = {name: p.metrics[name] for name in p.receivers}
@@ -311,9 +314,15 @@ def write_data(prediction: PredictionResult, out_dir, *,
     for label, m in records.items():
         header += [f"{label}_rms_m_s", f"{label}_{db}", f"{label}_{vdb}", f"{label}_complete"]
         columns += [m.bands.rms_m_s, m.bands.level_db, m.bands.level_vdb, m.bands.complete]
+        for averaging in _metrics.BAND_AVERAGINGS[1:]:
+            if averaging in m.band_sets:
+                header.append(f"{label}_{averaging}_{db}")
+                columns.append(m.band_sets[averaging].level_db)
     files.append(("one-third-octave band levels (IEC 61260-1), dB re 1e-9 m/s and VdB re "
-                  "2.54e-8 m/s, record averages", _write_csv(out / "band_levels.csv", header,
-                                                              columns)))
+                  "2.54e-8 m/s: record averages (L_eq over the record), then the passage "
+                  "L_eq and the maximum slow and fast running band levels in dB; nan "
+                  "where the band is outside the predicted range",
+                  _write_csv(out / "band_levels.csv", header, columns)))
     with atomic_path(out / "metrics.csv") as temporary, temporary.open("w") as handle:
         names = list(next(iter(records.values())).summary())
         handle.write("record," + ",".join(names) + "\n")
@@ -363,6 +372,8 @@ def write_netcdf(path, prediction: PredictionResult, *,
                            np.array([p.passages[n].displacement_m for n in p.receivers])),
         "velocity_m_s": (("receiver", "time_s"),
                          np.array([p.passages[n].velocity_m_s for n in p.receivers])),
+        "acceleration_m_s2": (("receiver", "time_s"),
+                              np.array([p.passages[n].acceleration_m_s2 for n in p.receivers])),
         "band_level_db": (("receiver", "band_nominal_hz"),
                           np.array([p.metrics[n].bands.level_db for n in p.receivers])),
         "band_level_vdb": (("receiver", "band_nominal_hz"),
@@ -474,9 +485,13 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     figs.append(("Velocity amplitude spectrum (paper Fig. 4b)", plots.plot_spectra(
         out / "velocity_spectrum.png", spectra, title=f"{title}: velocity spectrum",
         f_max_hz=float(f[-1]))))
-    figs.append(("One-third-octave velocity levels", plots.plot_band_levels(
-        out / "third_octave_levels.png", p.metrics[receiver].bands.nominal_hz, levels,
-        title=f"{title}: one-third-octave band levels (record averages)")))
+    bands = p.metrics[receiver].bands
+    figs.append(("One-third-octave velocity levels (L_eq over the record; no bar where the "
+                 "band lies outside the predicted frequency range, hatched where it reaches "
+                 "beyond it)", plots.plot_band_levels(
+                     out / "third_octave_levels.png", bands.nominal_hz, levels,
+                     title=f"{title}: one-third-octave band levels (record averages)",
+                     incomplete=~bands.complete & bands.resolved)))
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
     for hook in hooks:
@@ -484,32 +499,106 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     return [(c, Path(os.path.relpath(path, out))) for c, path in figs]
 
 
+def soil_tables(soil: SoilFRF) -> list[tuple[str, list[str], list[list]]]:
+    """What the soil dataset of a run is, as report tables: ``(title, header, rows)``.
+
+    The provenance attributes as key/value rows (the damping the model actually used among
+    them); the per-band mesh and timing records (``mesh``, ``timings`` JSON) as one row per
+    frequency band; a per-frequency list (``realised_soil_damping_ratio``) as its range.
+    """
+    attrs = dict(soil.attrs)
+    rows = [["model", attrs.pop("model", "unknown")],
+            ["damping used", attrs.pop("damping", "not recorded")],
+            ["frequencies (Hz)", f"{soil.frequency_hz[0]:g}-{soil.frequency_hz[-1]:g} "
+                                 f"({soil.frequency_hz.size})"],
+            ["distances (m)", f"0-{soil.max_distance_m:g} ({soil.distance_m.size}); "
+                              f"zero beyond (the modelled length)"],
+            ["receivers", ", ".join(soil.receiver_names) or "-"]]
+    per_band: dict[str, dict] = {}
+    mesh = attrs.pop("mesh", "")
+    for item in filter(None, (m.strip() for m in str(mesh).split(";"))):
+        band, sep, text = item.partition(": ")
+        if sep:
+            per_band.setdefault(band, {})["mesh"] = text
+        else:
+            rows.append(["mesh", item])
+    timings = attrs.pop("timings", None)
+    timed = False
+    if timings is not None:
+        try:
+            parsed = json.loads(timings)
+        except (TypeError, ValueError):
+            parsed = None
+        if isinstance(parsed, dict) and all(isinstance(v, dict) for v in parsed.values()):
+            timed = True
+            for band, record in parsed.items():
+                per_band.setdefault(band, {}).update(
+                    {k: (float(np.sum(v)) if isinstance(v, list) else v)
+                     for k, v in record.items()})
+        else:
+            rows.append(["timings", timings])
+    for key, value in attrs.items():
+        try:
+            parsed = json.loads(value) if isinstance(value, str) else None
+        except ValueError:
+            parsed = None
+        if isinstance(parsed, list) and parsed and all(isinstance(v, (int, float))
+                                                       for v in parsed):
+            value = f"{min(parsed):.4g} to {max(parsed):.4g} over {len(parsed)} frequencies"
+        rows.append([key, value])
+    tables = [(f"Soil dataset ({soil.attrs.get('model', 'unknown')})", ["key", "value"], rows)]
+    if per_band:
+        columns = list(dict.fromkeys(k for record in per_band.values() for k in record))
+        title = "Per frequency band" + (" (timings in s as the FEM run recorded them; "
+                                         "lists summed)" if timed else "")
+        tables.append((title, ["band", *columns],
+                       [[band, *(record.get(k, "") for k in columns)]
+                        for band, record in per_band.items()]))
+    return tables
+
+
 def assumptions(prediction: PredictionResult) -> list[str]:
     """The modelling choices of this run that the paper leaves open, for the report."""
     p = prediction
     s = p.settings
     soil = p.soil
+    model = soil.attrs.get("model", "unknown")
     stokes = ["The analytic Stokes soil is a homogeneous full space with the first soil "
               "layer: no tunnel lining, no free surface, no layering (a quick look until the "
-              "FEM FRFs are used)."] if soil.attrs.get("model") == "stokes" else []
+              "FEM FRFs are used)."] if model == "stokes" else []
+    damping = soil.attrs.get("damping")
     return stokes + [
-        f"Soil model: {soil.attrs.get('model', 'unknown')} "
-        f"({', '.join(f'{k} = {v}' for k, v in soil.attrs.items() if k != 'model')}). "
-        f"Receptances are zero beyond {soil.max_distance_m:g} m (the modelled length).",
+        f"Soil model: {model}" + (f", damped {damping}ally" if damping in ("hysteretic",)
+                                  else f", damping {damping}" if damping else "")
+        + f" (dataset in 'Soil model used'). Receptances are zero beyond "
+        f"{soil.max_distance_m:g} m (the modelled length).",
         f"Passage by Betti-Rayleigh reciprocity at {s.speed_m_s:g} m/s, {s.response_sum} pad sum, "
         f"one roughness realisation (seed {s.seed}) shared by all observer positions; "
         f"harmonics every 1/T_record Hz between {p.frequency_hz[0]:g} and "
         f"{p.frequency_hz[-1]:g} Hz; sampled at {s.sample_rate_hz:g} Hz.",
-        "Velocity histories compose the positions' velocity histories (i omega times "
-        "displacement); the convective term V du/dx, of order V/c, is neglected as in the "
-        "reciprocity argument.",
+        "Velocity and acceleration are the exact time derivatives of the composed displacement, "
+        "including the convective terms of the moving observer (-V dA/dx for the velocity).",
         "Response spectra are tabulated every "
-        f"{s.position_step_m:g} m of observer offset and interpolated linearly.",
-        "Band levels average the whole record (IEC 61260-1 base-10 bands, ideal band edges); "
-        "compare records of similar duration.",
+        f"{s.position_step_m:g} m of observer offset and interpolated by a cubic spline.",
+        "Band levels: IEC 61260-1 base-10 bands, ideal band edges on the untapered DFT of the "
+        "record (Parseval: the bands add up to the record's mean square). 'record' is the L_eq "
+        "over the whole record (compare records of like duration), 'passage' the L_eq over "
+        f"the span where the fast running level is within {_metrics.PASSAGE_THRESHOLD_DB:g} dB "
+        "of its maximum, 'max slow' the maximum 1 s running band level.",
         "Forces are per metre of roughness at the leading axle; the other axles see the same "
         "roughness delayed by their distance over the speed.",
     ]
+
+
+def _inputs_as_used(p: PredictionResult) -> dict:
+    """The site sections for the report, with a setting the soil model did not use marked."""
+    inputs = {k: dict(v) for k, v in p.site.items() if isinstance(v, dict)}
+    used = p.soil.attrs.get("damping")
+    fem = inputs.get("fem", {})
+    if used is not None and "damping" in fem and str(fem["damping"]) != str(used):
+        fem["damping"] = (f"{fem['damping']} (not used: the {p.soil.attrs.get('model', '?')} "
+                          f"soil model used {used} damping; see 'Soil model used')")
+    return inputs
 
 
 def write_report(prediction: PredictionResult, out_dir, *, figures, files,
@@ -520,11 +609,16 @@ def write_report(prediction: PredictionResult, out_dir, *, figures, files,
 
     p = prediction
     metrics_rows = {f"prediction, {n}": p.metrics[n].summary() for n in p.receivers}
-    levels = {f"prediction, {n}": p.metrics[n].bands.level_db for n in p.receivers}
+    records = {f"prediction, {n}": p.metrics[n] for n in p.receivers}
     if measured is not None:
         metrics_rows["measured"] = measured[1].summary()
-        levels["measured"] = measured[1].bands.level_db
-    inputs = {k: v for k, v in p.site.items() if isinstance(v, dict)}
+        records["measured"] = measured[1]
+    levels = {}
+    for label, m in records.items():
+        levels[label] = m.bands.level_db
+        for averaging, name in (("passage", "passage"), ("max_slow", "max slow")):
+            if averaging in m.band_sets:
+                levels[f"{label}, {name}"] = m.band_sets[averaging].level_db
     notes = [f"Site `{p.site.get('name', '?')}`: vertical vibration at "
              f"{', '.join(p.receivers)} for one passage at {p.settings.speed_m_s:g} m/s."]
     notes += [f"> Warning during the run: {w}" for w in p.warnings]
@@ -532,15 +626,22 @@ def write_report(prediction: PredictionResult, out_dir, *, figures, files,
         notes.append(f"Measured record: `{measured[0].source}`, "
                      f"{measured[0].time_s.size} samples at {measured[0].sample_rate_hz:g} Hz.")
     bands = p.metrics[p.receivers[0]].bands
+    passage = p.metrics[p.receivers[0]].band_sets.get("passage")
+    band_note = (f"Columns: L_eq over the whole record ({bands.averaging_time_s:.3g} s); "
+                 f"'passage', L_eq over the span where the fast running level is within "
+                 f"{_metrics.PASSAGE_THRESHOLD_DB:g} dB of its maximum"
+                 + (f" ({passage.averaging_time_s:.3g} s at {p.receivers[0]})"
+                    if passage is not None else "")
+                 + "; 'max slow', the maximum 1 s running band level")
     content = ReportContent(
-        incomplete_bands_hz=tuple(bands.nominal_hz[~bands.complete]),
+        incomplete_bands_hz=tuple(bands.nominal_hz[~bands.complete & bands.resolved]),
         title=title or f"Vibration prediction: {p.site.get('name', 'site')}",
-        inputs=inputs, assumptions=assumptions(p), metrics=metrics_rows,
-        bands_nominal_hz=p.metrics[p.receivers[0]].bands.nominal_hz,
+        inputs=_inputs_as_used(p), assumptions=assumptions(p), metrics=metrics_rows,
+        bands_nominal_hz=bands.nominal_hz,
         band_levels_db=levels,
         figures=[(c, str(path)) for c, path in figures],
         files=[(d, str(path)) for d, path in files],
-        notes=notes)
+        notes=notes, soil_tables=soil_tables(p.soil), band_note=band_note)
     return _write(Path(out_dir) / "report.md", content)
 
 

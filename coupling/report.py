@@ -19,6 +19,12 @@ from ._atomic import atomic_path
 logger = logging.getLogger(__name__)
 
 
+def _is_table(value: Any) -> bool:
+    """An array of TOML tables (list of dicts), e.g. the soil layers."""
+    return (isinstance(value, (list, tuple)) and len(value) > 0
+            and all(isinstance(v, Mapping) for v in value))
+
+
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     """A GitHub-flavoured Markdown table; floats in 4 significant digits."""
 
@@ -55,6 +61,11 @@ class ReportContent:
         Free paragraphs (warnings raised by the run, provenance of the soil FRF).
     incomplete_bands_hz : sequence of float, default: ()
         Nominal centres of bands that reach beyond the predicted frequency range (marked *).
+    soil_tables : sequence of (title, header, rows), default: ()
+        What the soil dataset of the run actually is (model, damping used, mesh and timings per
+        band), printed as tables under "Soil model used".
+    band_note : str, default: ""
+        Sentence under the band table saying which averaging time each column refers to.
     """
 
     title: str
@@ -67,6 +78,9 @@ class ReportContent:
     files: Sequence[tuple[str, str]]
     notes: Sequence[str] = field(default_factory=tuple)
     incomplete_bands_hz: Sequence[float] = field(default_factory=tuple)
+    soil_tables: Sequence[tuple[str, Sequence[str], Sequence[Sequence[Any]]]] = field(
+        default_factory=tuple)
+    band_note: str = ""
 
 
 def write_report(path, content: ReportContent) -> Path:
@@ -98,12 +112,18 @@ def write_report(path, content: ReportContent) -> Path:
                  *(content.band_levels_db[l][i] for l in band_labels)]
                 for i, f in enumerate(content.bands_nominal_hz)]
         out += ["One-third-octave band levels (IEC 61260-1 base-10 bands), "
-                "dB re 1e-9 m/s (subtract 28.1 dB for VdB re 1e-6 in/s = 2.54e-8 m/s), "
-                "averaged over the record:", "",
+                "dB re 1e-9 m/s (subtract 28.1 dB for VdB re 1e-6 in/s = 2.54e-8 m/s)"
+                + (f". {content.band_note}" if content.band_note else ", averaged over the record")
+                + ":", "",
                 markdown_table(["band (Hz)", *band_labels], rows), ""]
         if marked:
             out += ["\\* the band reaches beyond the predicted frequency range: the predicted "
                     "level is a lower bound.", ""]
+        if any(np.isnan(np.asarray(v, dtype=float)).any()
+               for v in content.band_levels_db.values()):
+            out += ["\\- no level: the band lies wholly outside the predicted frequency range "
+                    "(or the record is too short to resolve it), so there is nothing to report.",
+                    ""]
     if content.figures:
         out += ["## Figures", ""]
         for caption, rel in content.figures:
@@ -112,10 +132,23 @@ def write_report(path, content: ReportContent) -> Path:
         out += ["## Data files", "", markdown_table(["file", "content"],
                                                     [[f"[{rel}]({rel})", d]
                                                      for d, rel in content.files]), ""]
+    if content.soil_tables:
+        out += ["## Soil model used", ""]
+        for title, header, rows in content.soil_tables:
+            out += [f"**{title}**", "", markdown_table(header, rows), ""]
     out += ["## Inputs", ""]
     for section, values in content.inputs.items():
-        out += [f"### [{section}]", "",
-                markdown_table(["key", "value"], [[k, v] for k, v in values.items()]), ""]
+        scalars = {k: v for k, v in values.items() if not _is_table(v)}
+        out += [f"### [{section}]", ""]
+        if scalars:
+            out += [markdown_table(["key", "value"], [[k, v] for k, v in scalars.items()]), ""]
+        for key, value in values.items():
+            if _is_table(value):
+                header = list(dict.fromkeys(k for row in value for k in row))
+                out += [f"`{section}.{key}`, one row each:", "",
+                        markdown_table(["#", *header],
+                                       [[i, *(row.get(k, "") for k in header)]
+                                        for i, row in enumerate(value)]), ""]
     if content.assumptions:
         out += ["## Assumptions", "", *[f"- {a}" for a in content.assumptions], ""]
     path = Path(path)

@@ -25,10 +25,22 @@ the observer is there, evaluated directly as one DFT sum rather than a full inve
 so that ``E[u^2] = sum_k G_D |T|^2 Delta f``, the PSD integral, at every instant. The synthesis
 grid is ``f_k = k / T_rec`` with ``T_rec`` the record duration: the record is one period of the
 synthesised process, so its time-average variance equals the PSD sum exactly (Parseval) and no
-harmonic repeats within the passage. Velocity uses ``i 2 pi f_k A_k``: the composition of the
-positions' velocity histories (physics.md: velocity PSD = omega^2 displacement PSD). It differs
-from the time derivative of the composed displacement by the convective term ``V du/dxi``,
-of relative order ``V / c`` (c the wave speeds), which the reciprocity argument neglects as well.
+harmonic repeats within the passage.
+
+Velocity and acceleration are the time derivatives of the composed displacement. The observer
+moves, ``d xi / dt = -V``, so besides ``i 2 pi f_k A_k`` they carry the convective terms:
+
+.. math:: \\dot u = \\mathrm{Re} \\sum_k \\big(i\\omega_k A_k - V A_k'\\big) e^{i(\\omega_k t + \\phi_k)},
+          \\quad
+          \\ddot u = \\mathrm{Re} \\sum_k \\big(-\\omega_k^2 A_k - 2 i \\omega_k V A_k'
+          + V^2 A_k''\\big) e^{i(\\omega_k t + \\phi_k)},
+
+``A_k' = dA_k/dxi``. The term is not small: near the source the FRF changes along the track over
+a length much shorter than a wavelength, so ``V |A'| / (omega |A|)`` is large at low frequency
+(on the Table 1 rail on its pads at 10 m/s, leaving it out errs by 18 % of the peak velocity at
+10 Hz, 4 % at 50 Hz; tests/test_timehistory.py). ``A_k`` is a natural cubic spline of the
+tabulated spectra along ``xi`` (``T``, or ``sqrt(P)`` for the incoherent form), so ``A'`` and
+``A''`` are exact derivatives of the interpolant that the displacement uses.
 
 The incoherent form has no phase across positions, so its histories carry the spectral
 amplitudes only; the coherent form keeps the phase of ``T`` and thus the actual interference of

@@ -64,7 +64,7 @@ def test_outputs_exist_with_units_in_headers(run):
     assert header == ["frequency_hz", "kind", "index", "position_m", "force_re", "force_im"]
     header, th = _read(out / "time_history.csv")
     assert header == ["time_s", "observer_offset_m", "invert_sensor_displacement_m",
-                      "invert_sensor_velocity_m_s"]
+                      "invert_sensor_velocity_m_s", "invert_sensor_acceleration_m_s2"]
     assert th.shape[0] == 6 * 256
     np.testing.assert_allclose(np.diff(th[:, 0]), 1 / 256, rtol=1e-6)
     np.testing.assert_allclose(th[:, 1], -10.0 * th[:, 0], atol=1e-6)
