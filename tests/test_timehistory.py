@@ -150,6 +150,34 @@ def test_compose_basis_path_equals_the_plain_callable():
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * np.abs(slow).max())
 
 
+def test_incoherent_passage_velocity_is_the_derivative_of_its_displacement():
+    """Incoherent sum (A = sqrt(P), no phase across positions), two pads: the velocity and
+    acceleration of a passage equal the fourth-order central differences of its displacement and
+    velocity sampled finely (difference error (w dt)^4 / 30 < 1e-8 at 60 Hz and 16 kHz; the
+    spline's curvature is only continuous, so the difference of the velocity is first order
+    where it crosses a node: 3e-5 of the peak)."""
+    solve_f = np.arange(5.0, 61.0, 1.0)
+    offsets = np.arange(-16.0, 16.0 + 1e-9, 0.05)
+    spectra = th.pad_response_spectra(solve_f, [-0.5, 0.5], np.ones((solve_f.size, 2)),
+                                      winkler_receptance, offsets)
+    settings = th.PassageSettings(speed_m_s=20.0, sample_rate_hz=16384.0, seed=4)
+    t, _ = th.passage_window([-0.5, 0.5], 15.0, settings)
+    p = th.synthesise_passage(spectra, lambda f: np.full_like(f, 1e-9), settings, t)
+    dt = 1.0 / settings.sample_rate_hz
+    inner = slice(2, -2)
+    for value, derivative, bound in ((p.displacement_m, p.velocity_m_s, 1e-6),
+                                     (p.velocity_m_s, p.acceleration_m_s2, 1e-4)):
+        difference = (8 * (value[3:-1] - value[1:-3]) - (value[4:] - value[:-4])) / (12 * dt)
+        scale = np.max(np.abs(derivative))
+        assert np.max(np.abs(difference - derivative[inner])) < bound * scale
+    # and the convective part is a real share of it: the frozen velocity differs
+    frozen = th.compose(t, p.offset_m, p.frequency_hz,
+                        spectra.amplitude(lambda f: np.full_like(f, 1e-9), p.frequency_hz,
+                                          p.frequency_hz[1] - p.frequency_hz[0]),
+                        th.random_phases(p.frequency_hz.size, 4), derivatives=(1,))[0]
+    assert np.max(np.abs(frozen - p.velocity_m_s)) > 0.03 * np.max(np.abs(p.velocity_m_s))
+
+
 def test_offset_spline_converges_at_its_rates():
     """Values, slope and curvature of the offset spline: errors fall as h^4, h^3, h^2."""
     shape = lambda x: np.exp(-(x / 2.0) ** 2) * np.cos(1.3 * x)
