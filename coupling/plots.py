@@ -128,7 +128,7 @@ def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, titl
                      incomplete: np.ndarray | None = None) -> Path:
     """One-third-octave band levels as grouped bars over the nominal band centres.
 
-    NaN levels (bands outside the predicted frequency range) draw no bar; bands flagged in
+    NaN levels (bands outside the predicted frequency range) draw no bar but a note; bands in
     `incomplete` (reaching beyond the predicted range: the level is a lower bound) are hatched
     and their tick label starred, as in the report's table.
     """
@@ -140,21 +140,28 @@ def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, titl
     width = 0.8 / max(1, len(series))
     x = np.arange(nominal.size)
     for k, (label, levels) in enumerate(series.items()):
-        bars = ax.bar(x + (k - (len(series) - 1) / 2) * width, levels, width=width, label=label)
-        for bar, marked in zip(bars, partial):
-            if marked:
-                bar.set_hatch("//")
-                bar.set_alpha(0.5)
+        ax.bar(x + (k - (len(series) - 1) / 2) * width, levels, width=width, label=label)
+    stacked = np.array([np.asarray(v, dtype=float) for v in series.values()]).reshape(
+        -1, nominal.size)
+    finite_rows = np.isfinite(stacked)
+    tops = np.where(finite_rows, stacked, -np.inf).max(axis=0, initial=-np.inf)
+    marked = partial & np.isfinite(tops)
+    if marked.any():
+        ax.bar(x[marked], tops[marked], width=0.9, fill=False, hatch="//", edgecolor="0.35",
+               linewidth=0.0, label="* band reaches beyond the predicted range (lower bound)")
     ax.set_xticks(x, [f"{f:g}" + ("*" if p else "") for f, p in zip(nominal, partial)],
                   rotation=90, fontsize="small")
-    ax.set_xlabel("one-third-octave band, nominal centre (Hz)"
-                  + ("; * hatched: band reaches beyond the predicted range (lower bound)"
-                     if partial.any() else ""))
+    ax.set_xlim(-0.6, nominal.size - 0.4)
+    ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     finite = np.concatenate([np.asarray(v)[np.isfinite(v)] for v in series.values()])
     if finite.size:
         ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 5)
+    bottom = ax.get_ylim()[0]
+    for xi in x[~finite_rows.any(axis=0)]:  # no level: say why rather than draw nothing
+        ax.text(xi, bottom, " no level: outside the predicted range", rotation=90,
+                ha="center", va="bottom", fontsize="x-small", color="0.4")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)

@@ -379,6 +379,11 @@ def write_netcdf(path, prediction: PredictionResult, *,
         "band_level_vdb": (("receiver", "band_nominal_hz"),
                            np.array([p.metrics[n].bands.level_vdb for n in p.receivers])),
     }
+    for averaging in _metrics.BAND_AVERAGINGS[1:]:
+        if all(averaging in p.metrics[n].band_sets for n in p.receivers):
+            data[f"band_level_{averaging}_db"] = (
+                ("receiver", "band_nominal_hz"),
+                np.array([p.metrics[n].band_sets[averaging].level_db for n in p.receivers]))
     coords = {
         "frequency_hz": p.frequency_hz,
         "wheel_position_m": ("wheel", p.coupled.wheel_position_m),
@@ -406,7 +411,13 @@ def write_netcdf(path, prediction: PredictionResult, *,
         "soil_model": p.soil.attrs.get("model", "unknown"),
     })
     ds["band_level_db"].attrs["reference_m_s"] = db_ref
+    ds["band_level_db"].attrs["averaging"] = "record: L_eq over the whole record"
     ds["band_level_vdb"].attrs["reference_m_s"] = vdb_ref
+    for averaging in _metrics.BAND_AVERAGINGS[1:]:
+        if f"band_level_{averaging}_db" in ds:
+            ds[f"band_level_{averaging}_db"].attrs.update(
+                reference_m_s=db_ref, averaging=averaging,
+                definition="docs/prediction.md, Band levels of a transient")
     path = Path(path)
     with atomic_path(path) as temporary:
         ds.to_netcdf(temporary, engine="h5netcdf")

@@ -90,6 +90,10 @@ def test_dataset_matches_the_csv(run):
     with xr.open_dataset(out / "prediction.nc") as ds:
         np.testing.assert_allclose(ds["velocity_m_s"].sel(receiver="invert_sensor"), th[:, 3],
                                    rtol=1e-6, atol=1e-15)
+        np.testing.assert_allclose(ds["acceleration_m_s2"].sel(receiver="invert_sensor"),
+                                   th[:, 4], rtol=1e-6, atol=1e-12)
+        for averaging in ("passage", "max_slow", "max_fast"):
+            assert ds[f"band_level_{averaging}_db"].attrs["averaging"] == averaging
         assert ds["band_level_db"].attrs["reference_m_s"] == 1e-9
         assert ds.attrs["band_level_vdb_reference_m_s"] == 2.54e-8
         assert ds.sizes["pad"] == 40 and ds.sizes["wheel"] == 4
