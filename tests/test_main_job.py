@@ -64,7 +64,7 @@ def test_outputs_exist_with_units_in_headers(run):
     assert header == ["frequency_hz", "kind", "index", "position_m", "force_re", "force_im"]
     header, th = _read(out / "time_history.csv")
     assert header == ["time_s", "observer_offset_m", "invert_sensor_displacement_m",
-                      "invert_sensor_velocity_m_s"]
+                      "invert_sensor_velocity_m_s", "invert_sensor_acceleration_m_s2"]
     assert th.shape[0] == 6 * 256
     np.testing.assert_allclose(np.diff(th[:, 0]), 1 / 256, rtol=1e-6)
     np.testing.assert_allclose(th[:, 1], -10.0 * th[:, 0], atol=1e-6)
@@ -90,6 +90,10 @@ def test_dataset_matches_the_csv(run):
     with xr.open_dataset(out / "prediction.nc") as ds:
         np.testing.assert_allclose(ds["velocity_m_s"].sel(receiver="invert_sensor"), th[:, 3],
                                    rtol=1e-6, atol=1e-15)
+        np.testing.assert_allclose(ds["acceleration_m_s2"].sel(receiver="invert_sensor"),
+                                   th[:, 4], rtol=1e-6, atol=1e-12)
+        for averaging in ("passage", "max_slow", "max_fast"):
+            assert ds[f"band_level_{averaging}_db"].attrs["averaging"] == averaging
         assert ds["band_level_db"].attrs["reference_m_s"] == 1e-9
         assert ds.attrs["band_level_vdb_reference_m_s"] == 2.54e-8
         assert ds.sizes["pad"] == 40 and ds.sizes["wheel"] == 4
