@@ -11,7 +11,7 @@ estimate, the limit and the settings that change them.
   `BYTES_PER_DOF` = 14 kB per free dof, linear in the dofs (all of it is sparse and local);
 * PARDISO's own peak estimate after the analysis (``iparm[15..17]``) was 6.35 GB; the factor of
   a 3D nested-dissection ordering grows as ``n^(4/3)``, so `pardiso_bytes` scales that
-  measurement by ``(n / 412135)^(4/3)``, and halves it in single precision (architecture.md);
+  measurement by ``(n / 412135)^(4/3)``, and halves it in single precision (docs/fem.md, Solvers);
 * AMG-GMRES keeps the complex matrix and a smoothed-aggregation hierarchy: ``AMG_BYTES_PER_DOF``
   (2 kB per dof: about 43 nonzeros per row at 20 bytes, times the hierarchy's 1.5 and GMRES's
   restart vectors);

@@ -5,14 +5,14 @@
 * ``"pardiso"``: MKL PARDISO ``L D L^T`` of the complex symmetric matrix (`fem.pardiso`). The
   METIS ordering and symbolic factorisation are computed once per mesh and reused at every
   frequency; each frequency is one numerical factorisation and a solve for all right-hand sides.
-  Measured fastest by far on 3D elasticity here (architecture.md).
+  Measured fastest by far on 3D elasticity here (docs/fem.md, Solvers).
 * ``"amg"``: GMRES preconditioned by pyamg smoothed aggregation (complex symmetric, rigid-body
   near-nullspace) built on the *shifted* operator ``K + i omega C - (1 - 0.5 i) omega**2 M``. The
   complex shift of the mass term keeps the preconditioner definite-like (AMG of the indefinite
   operator itself fails above the first resonance). The hierarchy built at one frequency is
   reused while GMRES converges in fewer than ``amg_rebuild_iterations`` iterations; it is rebuilt
   when that is exceeded. For problems too big to factor, at low frequencies: it does not rescue
-  high frequencies (architecture.md: no convergence at 100 Hz on 79k unknowns).
+  high frequencies (docs/fem.md, Solvers: no convergence at 100 Hz on 79k unknowns).
 * ``"superlu"``: scipy's SuperLU with the fill-reducing minimum-degree ordering of ``A^T + A``
   and symmetric mode (the default COLAMD ordering fills catastrophically in 3D). Last resort.
 * ``"auto"``: PARDISO when MKL loads and its own peak-memory estimate (known after the symbolic
