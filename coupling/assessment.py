@@ -17,7 +17,7 @@ receiver: the invert, the ground surface, a building foundation. For each assess
      KB_FTr = KB_FTm sqrt(T_e / T_r) (6.3.3, no rest-period surcharge) with T_e the cycles that
      hold a passage and T_r = 16 h day, 8 h night;
    - FTA 2018 L_v: the maximum slow (1 s) running RMS velocity in VdB re 1 micro-in/s, overall and
-     per one-third-octave band (ideal band filters with the edges of `coupling.metrics`);
+     per one-third-octave band (`coupling.metrics.band_levels` with ``averaging="max_slow"``);
    - UNI 9614:2017: a_w,max per event (maximum W_m slow running RMS) and the statistic
      a_w,95 = mean + 1.8 sigma over the events, here V_sor (the source alone: a prediction has no
      residual vibration to subtract);
@@ -55,7 +55,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["AssessmentSettings", "BuildingTransfer", "ReceiverMetrics", "Check", "Assessment",
            "assess", "assess_passages", "receiver_metrics", "vdv", "vdv_total", "kb_f", "kb_ftm", "kb_ftr",
-           "uni9614_statistic", "band_running_max", "a_weighting_db", "ground_borne_noise_dba",
+           "uni9614_statistic", "a_weighting_db", "ground_borne_noise_dba",
            "checks_table", "write_assessment", "report_section", "band_limit_curves_db",
            "velocity_limit_lines_db", "overall_limits"]
 
@@ -355,31 +355,6 @@ def uni9614_statistic(a_w_max_m_s2) -> float:
     return float(values.mean() + UNI9614_SIGMA_FACTOR * sigma)
 
 
-def band_running_max(velocity_m_s, sample_rate_hz: float, *,
-                     time_constant_s: float = _metrics.SLOW_TIME_CONSTANT_S):
-    """Maximum running RMS of each one-third-octave band of a record, m/s.
-
-    The bands are ideal (Fourier bins inside the edges of `coupling.metrics.third_octave_bands`,
-    the same bands as the record-average levels); each band signal gets the exponential running
-    RMS of `coupling.metrics.running_rms`. A band without a bin, or above Nyquist, is NaN.
-
-    Returns
-    -------
-    nominal_hz, exact_hz, max_rms_m_s : ndarray
-    """
-    v = _check(velocity_m_s, sample_rate_hz, "velocity_m_s")
-    nominal, exact, lower, upper = _metrics.third_octave_bands()
-    spectrum = scipy.fft.rfft(v)
-    f = np.fft.rfftfreq(v.size, d=1.0 / sample_rate_hz)
-    out = np.full(nominal.size, np.nan)
-    for i in range(nominal.size):
-        inside = (f >= lower[i]) & (f < upper[i])
-        if inside.any() and upper[i] <= sample_rate_hz / 2:
-            band = scipy.fft.irfft(np.where(inside, spectrum, 0.0), v.size)
-            out[i] = _metrics.running_rms(band, sample_rate_hz, time_constant_s=time_constant_s).max()
-    return nominal, exact, out
-
-
 def a_weighting_db(frequency_hz) -> np.ndarray:
     """IEC 61672-1:2013 A-weighting, dB: 20 log10 R_A(f) + 2.00 (its eq. E.6, E.7 constants
     f1 = 20.6, f2 = 107.7, f3 = 737.9, f4 = 12194 Hz)."""
@@ -510,9 +485,13 @@ def _margin(value: float, limit: float, level: bool) -> float:
 
 
 def receiver_metrics(name: str, velocity_m_s, sample_rate_hz: float, settings: AssessmentSettings,
-                     *, transfer: BuildingTransfer | None = None,
-                     acceleration_m_s2=None) -> ReceiverMetrics:
-    """All metrics of one velocity record (and its acceleration, if known)."""
+                     *, transfer: BuildingTransfer | None = None, acceleration_m_s2=None,
+                     content_range_hz: tuple[float, float] | None = None) -> ReceiverMetrics:
+    """All metrics of one velocity record (and its acceleration, if known).
+
+    ``content_range_hz``: the frequency range the record contains (a synthesised passage's
+    harmonics); bands wholly outside it have no band level (`coupling.metrics.band_levels`).
+    """
     fs = float(sample_rate_hz)
     v = _check(velocity_m_s, fs, "velocity_m_s")
     a = _acceleration_m_s2(v, fs) if acceleration_m_s2 is None else _check(acceleration_m_s2, fs)
@@ -525,8 +504,8 @@ def receiver_metrics(name: str, velocity_m_s, sample_rate_hz: float, settings: A
     vdv_passage = vdv(_w.W_B.apply(a, fs), fs)
     kb = kb_f(v, fs)
     kb_m, cycles = kb_ftm(kb, fs)
-    nominal, exact, band_max = band_running_max(v, fs)
-    band_vdb = _vdb(band_max)
+    bands = _metrics.band_levels(v, fs, averaging="max_slow", content_range_hz=content_range_hz)
+    nominal, exact, band_vdb = bands.nominal_hz, bands.exact_hz, bands.level_vdb
     gbn, band_gbn = ground_borne_noise_dba(band_vdb, exact, radiation_factor_db=settings.radiation_factor_db)
     a_w_max = float(wm_slow.max())
     return ReceiverMetrics(
@@ -634,8 +613,11 @@ def assess_passages(site: Mapping, passages: Mapping, sample_rate_hz: float,
     for name in names:
         passage = passages[name]
         acceleration = getattr(passage, "acceleration_m_s2", None)
+        harmonics = getattr(passage, "frequency_hz", None)
+        content = None if harmonics is None else (float(harmonics[0]), float(harmonics[-1]))
         results[name] = receiver_metrics(name, passage.velocity_m_s, sample_rate_hz, s,
-                                         transfer=transfer, acceleration_m_s2=acceleration)
+                                         transfer=transfer, acceleration_m_s2=acceleration,
+                                         content_range_hz=content)
         checks += _checks_of(results[name], s)
     notes = ["One predicted passage per receiver: the UNI 9614 statistic over events has no spread "
              "(sigma = 0), and VDV and KB_FTr over a period take the passage N times.",

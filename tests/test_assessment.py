@@ -75,18 +75,18 @@ def test_uni9614_statistic():
         A.uni9614_statistic([])
 
 
-def test_band_running_max_of_a_tone_at_a_band_centre():
+def test_band_level_maximum_of_a_tone_at_a_band_centre():
     amplitude = 1e-3
     exact = metrics.third_octave_bands()[1]
     k = list(metrics.NOMINAL_BAND_CENTRES_HZ).index(31.5)
     t = _t(20.0)
-    # a harmonic of the record at the 31.5 Hz band's exact centre +- one bin
-    f = round(exact[k] * 20.0) / 20.0
-    nominal, _, band = A.band_running_max(amplitude * np.sin(2 * np.pi * f * t), FS)
-    ripple = 1 / math.sqrt(1 + (4 * math.pi * f * 1.0) ** 2)
-    assert band[k] == pytest.approx(amplitude / math.sqrt(2) * math.sqrt(1 + ripple), rel=1e-3)
-    others = np.delete(band, k)
-    assert np.all(others[np.isfinite(others)] < 1e-3 * band[k])
+    f = round(exact[k] * 20.0) / 20.0  # a harmonic of the record at the band's exact centre
+    m = A.receiver_metrics("r", amplitude * np.sin(2 * np.pi * f * t), FS, A.AssessmentSettings())
+    ripple = 1 / math.sqrt(1 + (4 * math.pi * f * 1.0) ** 2)  # slow running RMS of a steady tone
+    expected = 20 * math.log10(amplitude / math.sqrt(2) * math.sqrt(1 + ripple) / 2.54e-8)
+    assert m.band_lv_max_slow_vdb[k] == pytest.approx(expected, abs=0.01)
+    others = np.delete(m.band_lv_max_slow_vdb, k)
+    assert np.all(others[np.isfinite(others)] < expected - 60)
 
 
 def test_a_weighting_and_ground_borne_noise():
