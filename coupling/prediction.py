@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import assessment as _assessment
 from . import metrics as _metrics
 from ._atomic import atomic_path, write_manifest
 from . import timehistory
@@ -80,6 +81,8 @@ class PredictionResult:
     metrics : dict of receiver to metrics.VibrationMetrics
     warnings : tuple of str
         Warnings raised during the run, for the report.
+    assessment : coupling.assessment.Assessment or None
+        Weighted metrics and criteria checks of the receivers (the site's ``[assessment]``).
     """
 
     site: dict
@@ -94,6 +97,7 @@ class PredictionResult:
     passages: dict
     metrics: dict
     warnings: tuple[str, ...] = ()
+    assessment: object = None
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -112,6 +116,7 @@ def optional_site_keys() -> tuple[str, ...]:
             for cls in classes for f in dataclasses.fields(cls) if f.name != "vehicle"]
     keys += [f"roughness.{k}" for k in ("model", "sncf_a", "sncf_b_rad_m", "fra_class",
                                          "table_file")]
+    keys += [f"assessment.{f.name}" for f in dataclasses.fields(_assessment.AssessmentSettings)]
     return tuple(keys)
 
 
@@ -184,6 +189,8 @@ def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
     if not isinstance(soil, SoilFRF):
         raise TypeError(f"soil must be a SoilFRF, got {type(soil).__name__}")
     coupling = CouplingSite.from_site(site, base_dir=base_dir)
+    criteria = _assessment.AssessmentSettings.from_site(site)  # bad [assessment]: fail before work
+    criteria.transfer(base_dir=base_dir)
     options = coupling.prediction
     settings = timehistory.PassageSettings(
         speed_m_s=coupling.operation.speed_m_s, sample_rate_hz=options.sample_rate_hz,
@@ -220,12 +227,14 @@ def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
     for record in records:
         caught.append(str(record.message))
         warnings.warn_explicit(record.message, record.category, record.filename, record.lineno)
+    assessed = _assessment.assess_passages(site, passages, settings.sample_rate_hz, criteria,
+                                           base_dir=base_dir)
     return PredictionResult(site=site, coupling=coupling, settings=settings,
                             receiver_distance_m=float(options.receiver_distance_m),
                             roughness=coupling.roughness, coupled=coupled,
                             roughness_psd_m2_hz=g_d, receivers=receivers,
                             displacement_psd_m2_hz=psds, passages=passages, metrics=results,
-                            warnings=tuple(dict.fromkeys(caught)))
+                            warnings=tuple(dict.fromkeys(caught)), assessment=assessed)
 
 
 # --------------------------------------------------------------------------- data files
@@ -342,6 +351,8 @@ def write_data(prediction: PredictionResult, out_dir, *,
                                  [m.psd_frequency_hz, m.psd_m2_s2_hz])))
     if (out / "soil_frf.csv").exists() and p.soil.attrs.get("model") == "stokes":
         files.append(("analytic soil FRF dataset used (invert, m/N)", out / "soil_frf.csv"))
+    if p.assessment is not None:
+        files += _assessment.write_assessment(p.assessment, out)
     files.append(("all of the above as one dataset (xarray/netCDF, complex as re/im)",
                   write_netcdf(out / "prediction.nc", p, measured=measured)))
     return [(d, Path(os.path.relpath(path, out))) for d, path in files]
@@ -424,12 +435,41 @@ def write_netcdf(path, prediction: PredictionResult, *,
     return path
 
 
+def _band_limits(prediction: PredictionResult):
+    """The assessment's criterion curves over the band-level figure (None without one)."""
+    if prediction.assessment is None:
+        return None
+    return _assessment.band_limit_curves_db(prediction.assessment.settings,
+                                            prediction.metrics[prediction.receivers[0]].bands.nominal_hz)
+
+
+def _assessment_figures(prediction: PredictionResult, out: Path) -> list[tuple[str, Path]]:
+    """The maximum 1 s band levels of every assessed receiver with the criterion curves."""
+    from . import plots
+
+    a = prediction.assessment
+    if a is None or not a.metrics:
+        return []
+    shift = 20 * np.log10(_metrics.REFERENCE_VELOCITY_VDB_M_S / _metrics.REFERENCE_VELOCITY_DB_M_S)
+    maxima = {f"{name}, max 1 s band level": m.band_lv_max_slow_vdb + shift
+              for name, m in a.metrics.items()}
+    nominal = next(iter(a.metrics.values())).band_nominal_hz
+    return [("Assessment: maximum 1 s running RMS per one-third-octave band (FTA L_v) and the "
+             "criterion curves (dashed; on the record-average figure too)", plots.plot_band_levels(
+                 out / "assessment_band_levels.png", nominal, maxima,
+                 title="Band velocity levels, maximum slow (1 s) running RMS",
+                 limits=_band_limits(prediction)))]
+
+
 # --------------------------------------------------------------------------- figures, report
 
 def write_figures(prediction: PredictionResult, out_dir, *,
                   measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
                   hooks: Sequence[FigureHook] = ()) -> list[tuple[str, Path]]:
-    """Write the PNG figures; return ``(caption, path relative to out_dir)`` pairs."""
+    """Write the PNG figures; return ``(caption, path relative to out_dir)`` pairs.
+
+    With an assessment, the band-level figures draw its criterion curves.
+    """
     from . import plots
 
     out = Path(out_dir)
@@ -502,9 +542,10 @@ def write_figures(prediction: PredictionResult, out_dir, *,
                  "beyond it)", plots.plot_band_levels(
                      out / "third_octave_levels.png", bands.nominal_hz, levels,
                      title=f"{title}: one-third-octave band levels (record averages)",
-                     incomplete=~bands.complete & bands.resolved)))
+                     incomplete=~bands.complete & bands.resolved, limits=_band_limits(p))))
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
+    figs += _assessment_figures(p, out)
     for hook in hooks:
         figs += [(c, Path(path)) for c, path in hook(p, out)]
     return [(c, Path(os.path.relpath(path, out))) for c, path in figs]
@@ -615,7 +656,7 @@ def _inputs_as_used(p: PredictionResult) -> dict:
 def write_report(prediction: PredictionResult, out_dir, *, figures, files,
                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
                  title: str | None = None) -> Path:
-    """Write ``report.md`` for a prediction."""
+    """Write ``report.md`` for a prediction (with its "Assessment" section, if assessed)."""
     from .report import ReportContent, write_report as _write
 
     p = prediction
@@ -652,8 +693,15 @@ def write_report(prediction: PredictionResult, out_dir, *, figures, files,
         band_levels_db=levels,
         figures=[(c, str(path)) for c, path in figures],
         files=[(d, str(path)) for d, path in files],
-        notes=notes, soil_tables=soil_tables(p.soil), band_note=band_note)
+        notes=notes, soil_tables=soil_tables(p.soil), band_note=band_note,
+        sections=_assessment_sections(p.assessment))
     return _write(Path(out_dir) / "report.md", content)
+
+
+def _assessment_sections(assessment) -> tuple[tuple[str, str], ...]:
+    if assessment is None:
+        return ()
+    return (("Assessment", _assessment.report_section(assessment)),)
 
 
 def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured=None,

@@ -66,6 +66,8 @@ class ReportContent:
         band), printed as tables under "Soil model used".
     band_note : str, default: ""
         Sentence under the band table saying which averaging time each column refers to.
+    sections : sequence of (title, markdown), default: ()
+        Further sections after the results, e.g. ``("Assessment", ...)`` of `coupling.assessment`.
     """
 
     title: str
@@ -81,6 +83,7 @@ class ReportContent:
     soil_tables: Sequence[tuple[str, Sequence[str], Sequence[Sequence[Any]]]] = field(
         default_factory=tuple)
     band_note: str = ""
+    sections: Sequence[tuple[str, str]] = field(default_factory=tuple)
 
 
 def write_report(path, content: ReportContent) -> Path:
@@ -124,6 +127,8 @@ def write_report(path, content: ReportContent) -> Path:
             out += ["\\- no level: the band lies wholly outside the predicted frequency range "
                     "(or the record is too short to resolve it), so there is nothing to report.",
                     ""]
+    for section_title, body in content.sections:
+        out += [f"## {section_title}", "", body, ""]
     if content.figures:
         out += ["## Figures", ""]
         for caption, rel in content.figures:
