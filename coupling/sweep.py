@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from . import assessment
 from ._atomic import atomic_path, write_manifest
 
 logger = logging.getLogger(__name__)
@@ -245,6 +246,25 @@ def insertion_gains(levels_db) -> np.ndarray:
     return levels - levels[0]
 
 
+def assessment_columns(result, receiver: str, *, base_dir=".") -> dict[str, float]:
+    """The assessment metrics of ``receiver`` and the margin of each check, for ``sweep.csv``.
+
+    Keys: the metric names of `coupling.assessment.ReceiverMetrics.summary` and
+    ``margin_db_<check key>_<period>`` (dB, positive: below the limit), so a mitigation
+    study reads as a change in margin.
+    """
+    assessed = result.assessment
+    if assessed is None:
+        assessed = assessment.assess(result, base_dir=base_dir)
+    if receiver not in assessed.metrics:
+        return {}
+    columns = dict(assessed.metrics[receiver].summary())
+    for c in assessed.checks:
+        if c.receiver == receiver:
+            columns[f"margin_db_{c.key}_{c.period}"] = c.margin_db
+    return columns
+
+
 def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_dir=".",
               duration_s: float | None = None, progress: bool = True, figures: bool = True,
               client=None):
@@ -311,11 +331,14 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
     _write(out / "band_levels.csv", header, columns)
     header = ["band_nominal_hz"] + [f"{study.key}={v}_insertion_gain_db" for v in study.values]
     _write(out / "insertion_gain.csv", header, [bands.nominal_hz, *gains])
+    rows = [{**m.summary(), **assessment_columns(r, receiver, base_dir=base_dir)}
+            for r, m in zip(results, metrics)]
     with atomic_path(out / "sweep.csv") as temporary, temporary.open("w") as handle:
-        names = list(metrics[0].summary())
+        names = list(dict.fromkeys(k for row in rows for k in row))
         handle.write(f"{study.key}," + ",".join(names) + "\n")
-        for value, m in zip(study.values, metrics):
-            handle.write(f"{value}," + ",".join(f"{x:.6g}" for x in m.summary().values()) + "\n")
+        for value, row in zip(study.values, rows):
+            handle.write(f"{value}," + ",".join(f"{row.get(n, float('nan')):.6g}" for n in names)
+                         + "\n")
     figs = []
     if figures:
         from . import plots
@@ -367,12 +390,12 @@ def _sweep_report(out, study: Sweep, results, receiver: str, levels, figs) -> Pa
                      "realisation, so the differences come from the swept setting only.",
                      "Insertion gain = band level of a value minus that of the first value, dB; "
                      "positive where the value gives more vibration."],
-        metrics={label: r.metrics[receiver].summary() for label, r in zip(study.labels(),
-                                                                          results)},
+        metrics={label: {**r.metrics[receiver].summary(), **assessment_columns(r, receiver)}
+                 for label, r in zip(study.labels(), results)},
         bands_nominal_hz=first.metrics[receiver].bands.nominal_hz,
         band_levels_db=dict(zip(study.labels(), levels)),
         figures=[(c, os.path.relpath(p, out)) for c, p in figs],
-        files=[("scalar metrics per value", "sweep.csv"),
+        files=[("scalar metrics, assessment metrics and margins (dB) per value", "sweep.csv"),
                ("band levels per value, dB re 1e-9 m/s", "band_levels.csv"),
                ("insertion gain per band against the first value, dB", "insertion_gain.csv")],
         notes=[f"Base site `{first.site.get('name', '?')}`; values {list(study.values)}; the "
