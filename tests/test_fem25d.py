@@ -133,6 +133,29 @@ def test_wavenumber_sampling_rejects_bad_values(kwargs, message):
         WavenumberSampling(**kwargs)
 
 
+def test_pml_stretch_meets_its_reflection_estimate():
+    from fem.fem25d.frf import band_pml
+    from fem.fem25d.pml import stretch_length_for_reflection
+
+    ell = stretch_length_for_reflection(0.01, 0.5)
+    assert math.exp(-2 * 0.5 * ell) == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="tolerance"):
+        stretch_length_for_reflection(1.0, 0.5)
+    model = SectionModel.full_space(SOIL)
+    settings = Fem25dSettings()
+    geometry = section_geometry(model, settings)
+    for lower in (1.0, 17.0, 271.0):
+        k_s = 2 * math.pi * lower / SOIL.shear_wave_speed_m_s
+        q = k_s * min(1.0, max(math.sqrt(2 * SOIL.damping_ratio), math.sqrt(2 / (k_s * settings.max_distance_m))))
+        stretch = band_pml(model, settings, geometry, lower).stretch_length_m
+        assert math.exp(-2 * q * stretch) == pytest.approx(settings.pml_reflection_tolerance)
+    # low frequency: every wave that matters has |q| ~ k_S; high: grazing waves, |q| ~ sqrt(2 xi) k_S
+    assert band_pml(model, settings, geometry, 1.0).stretch_length_m * 1.0 == pytest.approx(
+        band_pml(model, settings, geometry, 2.0).stretch_length_m * 2.0)
+    fixed = band_pml(model, Fem25dSettings.fixed_sampling(), geometry, 10.0).stretch_length_m
+    assert fixed == pytest.approx(SOIL.p_wave_speed_m_s / 10.0)
+
+
 # ---------------------------------------------------------------- section mesh
 
 
@@ -443,6 +466,8 @@ def test_turin_soil_frf_dataset():
     (dict(workers=0), ValueError, "workers"),
     (dict(threads=0), ValueError, "threads"),
     (dict(study_margin_m="wide"), TypeError, "study_margin_m"),
+    (dict(pml_reflection_tolerance=1.5), ValueError, "pml_reflection_tolerance"),
+    (dict(pml_stretch_wavelengths=0.0), ValueError, "pml_stretch_wavelengths"),
 ])
 def test_settings_reject_bad_values(kwargs, error, message):
     with pytest.raises(error, match=message):
