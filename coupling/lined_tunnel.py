@@ -405,8 +405,7 @@ def lined_tunnel_soil_frf(tunnel: LinedTunnel, frequency_hz, distance_m, *,
     """
     from tqdm.auto import tqdm
 
-    from fem.fem25d.wavenumbers import (WavenumberSampling, cosine_transform_weights, refine_for_transform,
-                                        sinc, wavenumber_grid)
+    from fem.fem25d.wavenumbers import WavenumberSampling, refine_for_transform, sinc, wavenumber_grid
 
     frequency = np.asarray(frequency_hz, dtype=float)
     distance = np.asarray(distance_m, dtype=float)
@@ -436,9 +435,8 @@ def lined_tunnel_soil_frf(tunnel: LinedTunnel, frequency_hz, distance_m, *,
             load = sinc(0.5 * k * length)
             return np.vstack([load**2 * footprint, load * values])
 
-        k, values, report = refine_for_transform(grid, integrands, distance, tolerance=tolerance, floor=1e-7,
-                                                 max_rounds=12)
-        transformed = cosine_transform_weights(k, distance) @ values.T
+        k, _, transformed, report = refine_for_transform(grid, integrands, distance, tolerance=tolerance,
+                                                         floor=1e-7, max_rounds=12)
         invert[i], at[i] = transformed[:, 0], transformed[:, 1:].T
         logger.info("pipe-in-pipe %.4g Hz: %d wavenumbers, %d rounds", f, k.size, report.rounds)
     return SoilFRF(frequency_hz=frequency, distance_m=distance, invert_m_per_n=invert, receiver_names=names,

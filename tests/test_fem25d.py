@@ -90,17 +90,19 @@ def test_refinement_controls_the_transform_at_every_distance():
     assert (np.abs(cosine_transform_weights(k0, d) @ _damped_pole(k0)[0] - exact) / level).max() > 1.0
     errors, sizes = [], []
     for tolerance in (1e-2, 1e-3):
-        k, values, report = refine_for_transform(k0, _damped_pole, d, tolerance=tolerance, floor=1e-3, max_rounds=20)
+        k, values, transform, report = refine_for_transform(k0, _damped_pole, d, tolerance=tolerance, floor=1e-3,
+                                                            max_rounds=20)
         assert report.error_ratio <= 1 and report.samples == k.size
         np.testing.assert_allclose(values, _damped_pole(k))
-        error = (np.abs(cosine_transform_weights(k, d) @ values[0] - exact) / level).max()
+        np.testing.assert_allclose(transform, cosine_transform_weights(k, d) @ values.T, atol=1e-12)
+        error = (np.abs(transform[:, 0] - exact) / level).max()
         assert error < tolerance  # the returned grid is one level finer than the controlled one
         errors.append(error)
         sizes.append(k.size)
     assert errors[1] < errors[0] / 3 and sizes[1] > sizes[0]
     # beyond the midpoints of the initial grid (evaluated for the first estimate), most samples
     # went to the pole, not everywhere
-    k, _, _ = refine_for_transform(k0, _damped_pole, d, tolerance=1e-3, floor=1e-3, max_rounds=20)
+    k, _, _, _ = refine_for_transform(k0, _damped_pole, d, tolerance=1e-3, floor=1e-3, max_rounds=20)
     near = (k > 0.8) & (k < 1.2)
     added_near = near.sum() - 2 * np.count_nonzero((k0 > 0.8) & (k0 < 1.2))
     assert added_near > 0.6 * (k.size - (2 * k0.size - 1))
@@ -110,10 +112,10 @@ def test_refinement_controls_the_transform_at_every_distance():
 def test_refinement_floor_and_no_refinement():
     d = np.linspace(0.0, 60.0, 241)
     k0 = np.r_[0.0, np.linspace(0.05, 3.0, 30), np.geomspace(3.1, 2e4, 200)]
-    loose = refine_for_transform(k0, _damped_pole, d, tolerance=1e-2, floor=0.3, max_rounds=20)[2]
-    tight = refine_for_transform(k0, _damped_pole, d, tolerance=1e-2, floor=1e-3, max_rounds=20)[2]
+    loose = refine_for_transform(k0, _damped_pole, d, tolerance=1e-2, floor=0.3, max_rounds=20)[3]
+    tight = refine_for_transform(k0, _damped_pole, d, tolerance=1e-2, floor=1e-3, max_rounds=20)[3]
     assert loose.samples < tight.samples  # a higher floor asks less of the small values
-    k, values, report = refine_for_transform(k0, _damped_pole, d, max_rounds=0)
+    k, values, _, report = refine_for_transform(k0, _damped_pole, d, max_rounds=0)
     np.testing.assert_array_equal(k, k0)
     assert report.rounds == 0 and math.isnan(report.error_ratio)
     with pytest.raises(ValueError, match="tolerance"):

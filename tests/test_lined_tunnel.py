@@ -155,3 +155,25 @@ def test_fe_section_response_matches_pipe_in_pipe():
             assert complex((operators.receivers @ u)[0]) == pytest.approx(exact_receiver[0, j], rel=3e-3)
     finally:
         solver.release()
+
+
+@pytest.mark.slow
+def test_fe_frfs_match_pipe_in_pipe_at_every_distance():
+    # the issue-12 criteria on the low and the high end: median 0.5 dB, 90th percentile 1 dB, worst
+    # 2 dB where the receptance is above 1e-5 of the driving point, 0-40 m
+    pytest.importorskip("skfem")
+    pytest.importorskip("gmsh")
+    from fem.fem25d import Fem25dSettings, SectionModel, compute_section_frf
+
+    site = tomllib.load(open(SITE, "rb"))
+    frequency = np.array([2.0, 300.0])
+    settings = Fem25dSettings()
+    fe = compute_section_frf(SectionModel.from_site(site), frequency, settings=settings, progress=False)
+    exact = lined_tunnel_soil_frf(TURIN, frequency, settings.distance_m, receivers={"sensor": (0.6, -3.3467)},
+                                  progress=False)
+    for i in range(frequency.size):
+        for ours, reference in ((fe.invert_m_per_n[i], exact.invert_m_per_n[i]),
+                                (fe.receiver_m_per_n[i, 0], exact.receiver_m_per_n[i, 0])):
+            level = np.abs(20 * np.log10(np.abs(ours) / np.abs(reference)))
+            big = np.abs(reference) > 1e-5 * np.abs(exact.invert_m_per_n[i, 0])
+            assert np.median(level) < 0.5 and np.percentile(level, 90) < 1.0 and level[big].max() < 2.0

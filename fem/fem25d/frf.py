@@ -43,7 +43,7 @@ from .reduced import ReducedBasis
 from .settings import Fem25dSettings
 from .._threads import limited_threads
 from .solvers import make_solver
-from .wavenumbers import cosine_transform_weights, refine_for_transform, sinc, wavenumber_grid
+from .wavenumbers import refine_for_transform, sinc, wavenumber_grid
 
 __all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function"]
 
@@ -362,10 +362,10 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
                 return np.vstack([load**2 * a, load * r])
 
             s = settings.sampling
-            k, values, report = refine_for_transform(initial, integrands, distance, tolerance=s.transform_tolerance,
-                                                     floor=s.transform_floor, max_rounds=s.max_refinements)
+            k, _, transformed, report = refine_for_transform(  # transformed: (nd, 1 + n_receivers)
+                initial, integrands, distance, tolerance=s.transform_tolerance, floor=s.transform_floor,
+                max_rounds=s.max_refinements)
             solves[i] = basis.n_solves - before if basis is not None else direct[0]
-            transformed = cosine_transform_weights(k, distance) @ values.T  # (nd, 1 + n_receivers)
             invert[i] = transformed[:, 0]
             receivers[i] = transformed[:, 1:].T
             wavenumbers[i] = k.size

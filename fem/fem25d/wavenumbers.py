@@ -170,6 +170,33 @@ def sinc(x: np.ndarray) -> np.ndarray:
     return np.sinc(np.asarray(x) / math.pi)
 
 
+def _interval_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(w_a, w_b)``, each ``(nd, n)``: ``int_a^b l(k) cos(k d) dk`` for the linear interpolant ``l``
+    with ``l(a) = 1, l(b) = 0`` and ``l(a) = 0, l(b) = 1`` (exact; 3-point Gauss where ``d h`` is small)."""
+    a, b = np.asarray(a, dtype=float)[None, :], np.asarray(b, dtype=float)[None, :]
+    h = b - a
+    dd = np.asarray(d, dtype=float)[:, None]
+    # exact: int_a^b (k - a)/h cos(kd) dk and int_a^b (b - k)/h cos(kd) dk
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dcos = -2 * np.sin(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # cos(bd) - cos(ad)
+        w_b = np.sin(b * dd) / dd + dcos / (h * dd**2)
+        w_a = -np.sin(a * dd) / dd - dcos / (h * dd**2)
+    small = (h * dd) < 0.3
+    if np.any(small):
+        nodes, gw = np.polynomial.legendre.leggauss(3)
+        wa_s = np.zeros_like(h * dd)
+        wb_s = np.zeros_like(h * dd)
+        for t, wt in zip(nodes, gw):
+            kq = a + 0.5 * (t + 1) * h
+            c = 0.5 * h * wt * np.cos(kq * dd)
+            lam = 0.5 * (t + 1)
+            wa_s = wa_s + c * (1 - lam)
+            wb_s = wb_s + c * lam
+        w_a = np.where(small, wa_s, w_a)
+        w_b = np.where(small, wb_s, w_b)
+    return w_a, w_b
+
+
 def cosine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarray) -> np.ndarray:
     """Weights ``W`` with ``u(d_i) = W[i] @ u^(k)`` for the even inverse transform.
 
@@ -191,27 +218,7 @@ def cosine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarra
     d = np.asarray(distance_m, dtype=float)
     if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
         raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
-    a, b = k[:-1][None, :], k[1:][None, :]
-    h = b - a
-    dd = d[:, None]
-    # exact: int_a^b (k - a)/h cos(kd) dk and int_a^b (b - k)/h cos(kd) dk
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dcos = -2 * np.sin(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # cos(bd) - cos(ad)
-        w_b = np.sin(b * dd) / dd + dcos / (h * dd**2)
-        w_a = -np.sin(a * dd) / dd - dcos / (h * dd**2)
-    small = (h * dd) < 0.3
-    if np.any(small):
-        nodes, gw = np.polynomial.legendre.leggauss(3)
-        wa_s = np.zeros_like(h * dd)
-        wb_s = np.zeros_like(h * dd)
-        for t, wt in zip(nodes, gw):
-            kq = a + 0.5 * (t + 1) * h
-            c = 0.5 * h * wt * np.cos(kq * dd)
-            lam = 0.5 * (t + 1)
-            wa_s = wa_s + c * (1 - lam)
-            wb_s = wb_s + c * lam
-        w_a = np.where(small, wa_s, w_a)
-        w_b = np.where(small, wb_s, w_b)
+    w_a, w_b = _interval_weights(k[:-1], k[1:], d)
     weights = np.zeros((d.size, k.size))
     weights[:, :-1] += w_a
     weights[:, 1:] += w_b
@@ -292,7 +299,9 @@ def refine_for_transform(
     wavenumber_rad_m : (M + 1,) ndarray
         Every wavenumber evaluated (the final grid and its midpoints), increasing.
     values : (n_out, M + 1) ndarray
-        The integrands there; transform with ``cosine_transform_weights(wavenumber_rad_m, d) @ values.T``.
+        The integrands there.
+    transform : (nd, n_out) ndarray
+        Their cosine transforms at ``distance_m`` (``cosine_transform_weights(wavenumber_rad_m, d) @ values.T``).
     report : TransformRefinement
     """
     k = np.asarray(wavenumber_rad_m, dtype=float)
@@ -304,25 +313,31 @@ def refine_for_transform(
     points = list(k)
     values = np.atleast_2d(np.asarray(evaluate(k)))
     if max_rounds == 0:
-        return k, values, TransformRefinement(rounds=0, initial_samples=k.size, samples=k.size, error_ratio=math.nan)
+        transform = cosine_transform_weights(k, d) @ values.T
+        return k, values, transform, TransformRefinement(rounds=0, initial_samples=k.size, samples=k.size,
+                                                          error_ratio=math.nan)
     left, right = np.arange(k.size - 1), np.arange(1, k.size)
     mid = np.full(left.size, -1)
+    # per interval [l, m, r]: the finer level's weights of its three nodes (the two halves'
+    # Filon weights); only new intervals are computed, so a round costs what it adds
+    weights = np.zeros((d.size, 0, 3))
     ratio, rounds = math.inf, 0
     while True:
-        new = np.flatnonzero(mid < 0)
-        if new.size:
-            k_new = 0.5 * (np.asarray(points)[left[new]] + np.asarray(points)[right[new]])
-            mid[new] = np.arange(len(points), len(points) + new.size)
-            points.extend(k_new)
-            values = np.concatenate([values, np.atleast_2d(np.asarray(evaluate(k_new)))], axis=1)
+        new = np.flatnonzero(mid < 0)  # the intervals added last round (all of them at first), in order
         grid = np.asarray(points)
-        order = np.argsort(grid)
-        position = np.empty_like(order)
-        position[order] = np.arange(order.size)
-        weights = cosine_transform_weights(grid[order], d)  # (nd, M + 1)
-        fine = weights @ values[:, order].T  # (nd, n_out)
+        k_new = 0.5 * (grid[left[new]] + grid[right[new]])
+        mid[new] = np.arange(len(points), len(points) + new.size)
+        points.extend(k_new)
+        values = np.concatenate([values, np.atleast_2d(np.asarray(evaluate(k_new)))], axis=1)
+        grid = np.asarray(points)
+        first = _interval_weights(grid[left[new]], grid[mid[new]], d)
+        second = _interval_weights(grid[mid[new]], grid[right[new]], d)
+        weights = np.concatenate([weights, np.stack([first[0], first[1] + second[0], second[1]], axis=2) / math.pi],
+                                 axis=1)
+        nodes = np.stack([left, mid, right], axis=1)  # (n_intervals, 3)
+        fine = np.einsum("dic,oic->do", weights, values[:, nodes])  # (nd, n_out)
         defect = values[:, mid] - 0.5 * (values[:, left] + values[:, right])  # (n_out, n_intervals)
-        hat = weights[:, position[mid]]  # (nd, n_intervals)
+        hat = weights[:, :, 1]  # the midpoint's hat function, transformed (nd, n_intervals)
         estimate = hat @ defect.T  # fine - coarse, (nd, n_out)
         level = np.abs(fine)
         allowed = tolerance * np.maximum(level, floor * level.max(axis=0, keepdims=True))
@@ -344,8 +359,10 @@ def refine_for_transform(
         left = np.concatenate([left[keep], left[marked], mid[marked]])
         right = np.concatenate([right[keep], mid[marked], right[marked]])
         mid = np.concatenate([mid[keep], np.full(2 * int(marked.sum()), -1)])
+        weights = weights[:, keep]
     if ratio > 1:
         logger.warning("wavenumber grid: the transform's estimated error is %.3g times its tolerance %.3g "
                        "after %d bisection rounds (raise max_refinements)", ratio, tolerance, rounds)
+    order = np.argsort(grid)
     report = TransformRefinement(rounds=rounds, initial_samples=k.size, samples=grid.size, error_ratio=ratio)
-    return grid[order], values[:, order], report
+    return grid[order], values[:, order], fine, report
