@@ -8,8 +8,8 @@ as ``OUT/fem25d_frf.nc`` (the FRF dataset, netCDF) and ``OUT/fem25d_invert.csv``
 
 Lined-tunnel mode (``--lined``): the site's 2.5D dataset against the semi-analytical pipe-in-pipe
 solution of its lining in a full space (``coupling.lined_tunnel``; the site must have one soil
-layer) at ``--reference-frequencies`` (default 1, 2, 5, 10, 20, 31.5, 50, 63, 80, 100, 125, 160,
-200, 250, 300 Hz, each inside the FE sweep's range), on the invert line and at every receiver:
+layer) at ``--reference-frequencies`` (default 1, 2, 5, 10, 20, 32, 50, 63, 80, 100, 125, 160,
+200, 250, 300 Hz, each a frequency of the FE sweep; ``--dataset FILE`` compares an existing dataset instead), on the invert line and at every receiver:
 ``OUT/lined_tunnel.csv`` (``frequency_hz,output,distance_m,fem_re,fem_im,exact_re,exact_im``, m/N)
 and a table of the level differences (dB) per frequency: median and 90th percentile over
 0-``max_distance_m``, and the worst where the exact receptance is above 1e-5 of the driving point.
@@ -63,9 +63,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--stokes", action="store_true", help="no-tunnel full-space validation against the Stokes solution")
     parser.add_argument("--lined", action="store_true",
                         help="lined-tunnel validation against the pipe-in-pipe solution (homogeneous soil)")
-    parser.add_argument("--reference-frequencies", type=str, default="1,2,5,10,20,31.5,50,63,80,100,125,160,200,250,300",
+    parser.add_argument("--reference-frequencies", type=str, default="1,2,5,10,20,32,50,63,80,100,125,160,200,250,300",
                         help="--lined: comma-separated frequencies (Hz) of the comparison, each in the sweep; "
                              "default: %(default)s")
+    parser.add_argument("--dataset", type=Path, default=None,
+                        help="--lined: compare this 2.5D dataset (netCDF, fem25d_frf.nc) instead of computing it")
     parser.add_argument("--sampling", choices=("controlled", "fixed"), default="controlled",
                         help="wavenumber sampling and PML: error-controlled (default) or the fixed grid and "
                              "1-wavelength PML stretch used before issue 12")
@@ -227,6 +229,12 @@ def _run(args, site: dict, frequency, settings_kw: dict, client) -> None:
     if args.stokes:
         settings_kw["band_upper_edges_hz"] = tuple(float(f) * (1 + 1e-9) for f in frequency)
         _stokes(args, site, frequency, settings_kw, client)
+        return
+    if args.lined and args.dataset is not None:
+        from coupling.soil_frf import SoilFRF
+
+        frf = SoilFRF.from_netcdf(args.dataset)
+        _lined(args, site, frf.frequency_hz, frf)
         return
     frf = compute_soil_frf(site, frequency, settings=Fem25dSettings(**settings_kw), client=client,
                            progress=not args.no_progress)
