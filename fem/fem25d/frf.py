@@ -62,8 +62,9 @@ class SectionFRF:
         Footprint-averaged vertical receptance at the loaded footprint's line.
     receiver_m_per_n : (nf, nr, nd) complex ndarray
     stats : dict
-        ``bands`` (unknowns, elements, seconds per band), ``wavenumbers`` (samples per
-        frequency), ``solves`` (factorisations per frequency).
+        ``bands`` (unknowns, elements, seconds per band, and per frequency the wavenumber error
+        control's ``refinement_rounds`` and ``transform_error_ratio``), ``wavenumbers`` (samples
+        per frequency), ``solves`` (factorisations per frequency).
     """
 
     frequency_hz: np.ndarray
