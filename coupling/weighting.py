@@ -13,7 +13,12 @@ weighting as the product of four second-order factors, ``s = j 2 pi f``, ``w_i =
 - band-limiting high pass ``H_h = 1 / (1 + sqrt(2) w1/s + (w1/s)^2)``,
 - band-limiting low pass  ``H_l = 1 / (1 + sqrt(2) s/w2 + (s/w2)^2)``,
 - acceleration-velocity transition ``H_t = (1 + s/w3) / (1 + s/(Q4 w4) + (s/w4)^2)``,
-- upward step ``H_s = (1 + s/(Q5 w5) + (s/w5)^2) / (1 + s/(Q6 w6) + (s/w6)^2) (w5/w6)^2``.
+- upward step ``H_s = (1 + s/(Q5 w5) + (s/w5)^2) / (1 + s/(Q6 w6) + (s/w6)^2) (w5/w6)^2``,
+
+times a constant gain ``K``: 1.024 for W_b, 1 for the others. ISO 8041-1:2017 Table B.1 tabulates
+W_b as 1.024 times the product of the four factors (the ratio is 1.0240 +- 0.0005 in all 37 bands
+0.1-400 Hz), and BS 6841:1987 writes W_b with the plateau 0.4 below 2 Hz:
+``K (w5/w6)^2 = 1.024 x 0.390625 = 0.400``.
 
 DIN 4150-2:1999 (section 6.2) weights the vibration *velocity* with the first-order high pass
 ``H_KB = 1 / sqrt(1 + (f0/f)^2)``, ``f0 = 5.6 Hz``.
@@ -68,6 +73,8 @@ class Weighting:
         Acceleration-velocity transition ``f3``, ``f4`` (Hz) and ``Q4``.
     step_f5_hz, step_q5, step_f6_hz, step_q6 : float or None
         Upward step ``f5`` (Hz), ``Q5``, ``f6`` (Hz), ``Q6``.
+    gain_factor : float, default: 1.0
+        Constant factor ``K`` of the whole weighting, dimensionless (1.024 for W_b).
     """
 
     name: str
@@ -83,10 +90,11 @@ class Weighting:
     step_q5: float | None = None
     step_f6_hz: float | None = None
     step_q6: float | None = None
+    gain_factor: float = 1.0
 
     def polynomials(self) -> tuple[np.ndarray, np.ndarray]:
         """Numerator and denominator of ``H(s)`` in descending powers of ``s`` (s in rad/s)."""
-        num, den = np.array([1.0]), np.array([1.0])
+        num, den = np.array([self.gain_factor]), np.array([1.0])
         sqrt2 = math.sqrt(2.0)
         if self.highpass_hz is not None:
             w1 = 2 * math.pi * self.highpass_hz
@@ -173,10 +181,13 @@ W_K = Weighting("W_k", "ISO 2631-1:1997 Annex A (transfer-function parameters)",
 W_D = Weighting("W_d", "ISO 2631-1:1997 Annex A (transfer-function parameters)", "acceleration", highpass_hz=0.4,
                 lowpass_hz=100.0, transition_f3_hz=2.0, transition_f4_hz=2.0, transition_q4=0.63)
 #: BS 6841:1987 W_b (the weighting of BS 6472-1:2008 clause 3.3 for vertical vibration in
-#: buildings; ISO 2631-4:2001 uses the same parameters).
-W_B = Weighting("W_b", "BS 6841:1987 / ISO 2631-4:2001, used by BS 6472-1:2008 3.3", "acceleration",
+#: buildings; ISO 2631-4:2001 and ISO 8041-1:2017 use the same parameters), with the gain
+#: K = 1.024 of ISO 8041-1 (its Table B.1 factors are 1.024 x the product of the four factors).
+W_B = Weighting("W_b", "BS 6841:1987 / ISO 2631-4:2001 / ISO 8041-1:2017 (K = 1.024), used by "
+                "BS 6472-1:2008 3.3", "acceleration",
                 highpass_hz=0.4, lowpass_hz=100.0, transition_f3_hz=16.0, transition_f4_hz=16.0,
-                transition_q4=0.55, step_f5_hz=2.5, step_q5=0.9, step_f6_hz=4.0, step_q6=0.95)
+                transition_q4=0.55, step_f5_hz=2.5, step_q5=0.9, step_f6_hz=4.0, step_q6=0.95,
+                gain_factor=1.024)
 #: ISO 2631-2:2003 Annex A, W_m: vibration in buildings, any direction (UNI 9614:2017 uses it).
 W_M = Weighting("W_m", "ISO 2631-2:2003 Annex A", "acceleration", highpass_hz=0.7943,
                 lowpass_hz=100.0, transition_f3_hz=5.684, transition_f4_hz=5.684, transition_q4=0.5)

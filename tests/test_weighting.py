@@ -23,6 +23,37 @@ ISO_2631_1_TABLE_3_WD = [62.4, 97.3, 158, 243, 365, 530, 713, 853, 944, 992, 101
                          29.5, 21.1]
 
 
+# ISO 8041-1:2017 Annex B, design-goal weighting factors (band limiting included) at the exact
+# one-third-octave centres 10^(n/10) Hz, n = -10 ... 26 (0.1-398 Hz), 4 significant figures:
+# Table B.1 (W_b) and Table B.9 (W_m). Typed from the public transcription of those tables in
+# jmrplens/phonometry, tests/reference_data/vibration.py (ISO8041_1_ANNEX_B_FACTORS). Table B.1 is
+# 1.024 x the product of W_b's four factors (the gain K = 1.024 of `W_B`).
+ISO_8041_1_BAND_N = list(range(-10, 27))
+ISO_8041_1_TABLE_B1_WB = [0.02494, 0.03941, 0.06198, 0.09645, 0.1464, 0.2113, 0.28, 0.3347, 0.3666,
+                          0.3808, 0.3853, 0.3864, 0.3916, 0.4168, 0.496, 0.6653, 0.885, 1.026, 1.054,
+                          1.026, 0.9745, 0.9042, 0.8144, 0.7088, 0.5973, 0.4906, 0.395, 0.3118, 0.2389,
+                          0.1734, 0.1154, 0.06929, 0.03818, 0.01999, 0.0102, 0.005154, 0.002591]
+ISO_8041_1_TABLE_B9_WM = [0.01584, 0.0251, 0.03976, 0.06293, 0.09941, 0.1563, 0.243, 0.3684, 0.5304,
+                          0.7003, 0.8329, 0.9071, 0.9342, 0.9319, 0.9101, 0.8721, 0.8184, 0.7498,
+                          0.6692, 0.5819, 0.4941, 0.4114, 0.3375, 0.2738, 0.2203, 0.176, 0.1396,
+                          0.1093, 0.08336, 0.06036, 0.04013, 0.02407, 0.01326, 0.006937, 0.003541,
+                          0.001788, 0.000899]
+
+
+@pytest.mark.parametrize("w, table", [(W_B, ISO_8041_1_TABLE_B1_WB), (W_M, ISO_8041_1_TABLE_B9_WM)])
+def test_iso_8041_1_annex_b_within_0_01_db(w, table):
+    # 4 significant figures: the printed factors are exact to 0.0005 / 0.0100 = 0.04 dB at worst
+    exact_hz = 10.0 ** (np.array(ISO_8041_1_BAND_N) / 10.0)
+    expected_db = 20 * np.log10(np.array(table))
+    assert np.max(np.abs(w.gain_db(exact_hz) - expected_db)) < 0.01
+
+
+def test_wb_plateau_is_bs_6841_0_4():
+    # BS 6841:1987: W_b = 0.4 below 2 Hz (asymptote); the realisable filter's low-frequency
+    # plateau is K (f5/f6)^2 = 1.024 (2.5/4)^2 = 0.4 (band limiting excluded)
+    assert W_B.gain_factor * (W_B.step_f5_hz / W_B.step_f6_hz) ** 2 == pytest.approx(0.4, rel=1e-12)
+
+
 @pytest.mark.parametrize("w, table", [(W_K, ISO_2631_1_TABLE_3_WK), (W_D, ISO_2631_1_TABLE_3_WD)])
 def test_iso_2631_1_table_3_within_0_1_db(w, table):
     expected_db = 20 * np.log10(np.array(table) / 1000.0)
@@ -32,7 +63,7 @@ def test_iso_2631_1_table_3_within_0_1_db(w, table):
 def _definition(w, f):
     """The standard's four factors evaluated directly in complex arithmetic (not via polynomials)."""
     s = 2j * np.pi * np.asarray(f, float)
-    h = np.ones_like(s)
+    h = np.full_like(s, w.gain_factor)
     if w.highpass_hz is not None:
         w1 = 2 * np.pi * w.highpass_hz
         h *= 1 / (1 + math.sqrt(2) * w1 / s + (w1 / s) ** 2) if w.highpass_order == 2 else 1 / (1 + w1 / s)
