@@ -21,7 +21,10 @@ W_b as 1.024 times the product of the four factors (the ratio is 1.0240 +- 0.000
 ``K (w5/w6)^2 = 1.024 x 0.390625 = 0.400``.
 
 DIN 4150-2:1999 (section 6.2) weights the vibration *velocity* with the first-order high pass
-``H_KB = 1 / sqrt(1 + (f0/f)^2)``, ``f0 = 5.6 Hz``.
+``H_KB = 1 / sqrt(1 + (f0/f)^2)``, ``f0 = 5.6 Hz``, in the meter of DIN 45669-1:2010 (Formulae (3),
+(4)): after the band limiting of the building working range 1-80 Hz, a Butterworth pair at
+``0.8 x 1 Hz`` (high pass) and at ``80 Hz / 0.8 = 100 Hz`` (low pass), so
+``H = H_h(0.8 Hz) H_l(100 Hz) s / (s + 2 pi f0)``.
 
 As a filter, `Weighting.apply` multiplies the discrete Fourier transform of the record by the
 analog transfer function at the bin frequencies, after zero padding by ``settle_s`` (the time
@@ -67,8 +70,8 @@ class Weighting:
         The quantity the weighting applies to (m/s^2 or m/s).
     highpass_hz, lowpass_hz : float or None
         Band-limiting corner frequencies ``f1``, ``f2``, Hz (None: no such filter).
-    highpass_order : {1, 2}
-        2 for the ISO Butterworth pair (Q = 1/sqrt 2); 1 for the DIN 4150-2 KB high pass.
+    velocity_corner_hz : float or None
+        Corner ``f0`` of the first-order high pass ``s / (s + 2 pi f0)`` of KB, Hz.
     transition_f3_hz, transition_f4_hz, transition_q4 : float or None
         Acceleration-velocity transition ``f3``, ``f4`` (Hz) and ``Q4``.
     step_f5_hz, step_q5, step_f6_hz, step_q6 : float or None
@@ -82,7 +85,7 @@ class Weighting:
     input_quantity: str
     highpass_hz: float | None = None
     lowpass_hz: float | None = None
-    highpass_order: int = 2
+    velocity_corner_hz: float | None = None
     transition_f3_hz: float | None = None
     transition_f4_hz: float | None = None
     transition_q4: float | None = None
@@ -97,11 +100,11 @@ class Weighting:
         num, den = np.array([self.gain_factor]), np.array([1.0])
         sqrt2 = math.sqrt(2.0)
         if self.highpass_hz is not None:
-            w1 = 2 * math.pi * self.highpass_hz
-            if self.highpass_order == 2:   # s^2 / (s^2 + sqrt2 w1 s + w1^2)
-                num, den = np.polymul(num, [1.0, 0.0, 0.0]), np.polymul(den, [1.0, sqrt2 * w1, w1 * w1])
-            else:                          # s / (s + w1)
-                num, den = np.polymul(num, [1.0, 0.0]), np.polymul(den, [1.0, w1])
+            w1 = 2 * math.pi * self.highpass_hz   # s^2 / (s^2 + sqrt2 w1 s + w1^2)
+            num, den = np.polymul(num, [1.0, 0.0, 0.0]), np.polymul(den, [1.0, sqrt2 * w1, w1 * w1])
+        if self.velocity_corner_hz is not None:   # s / (s + w0)
+            w0 = 2 * math.pi * self.velocity_corner_hz
+            num, den = np.polymul(num, [1.0, 0.0]), np.polymul(den, [1.0, w0])
         if self.lowpass_hz is not None:    # w2^2 / (s^2 + sqrt2 w2 s + w2^2)
             w2 = 2 * math.pi * self.lowpass_hz
             num, den = np.polymul(num, [w2 * w2]), np.polymul(den, [1.0, sqrt2 * w2, w2 * w2])
@@ -191,9 +194,11 @@ W_B = Weighting("W_b", "BS 6841:1987 / ISO 2631-4:2001 / ISO 8041-1:2017 (K = 1.
 #: ISO 2631-2:2003 Annex A, W_m: vibration in buildings, any direction (UNI 9614:2017 uses it).
 W_M = Weighting("W_m", "ISO 2631-2:2003 Annex A", "acceleration", highpass_hz=0.7943,
                 lowpass_hz=100.0, transition_f3_hz=5.684, transition_f4_hz=5.684, transition_q4=0.5)
-#: DIN 4150-2:1999 6.2: KB, the weighted velocity ("bewertete Schwingstaerke"), f0 = 5.6 Hz.
-KB = Weighting("KB", "DIN 4150-2:1999 6.2 (H_KB = 1/sqrt(1 + (f0/f)^2), f0 = 5.6 Hz)", "velocity",
-               highpass_hz=5.6, highpass_order=1)
+#: DIN 4150-2:1999 6.2: KB, the weighted velocity ("bewertete Schwingstaerke"), f0 = 5.6 Hz, with
+#: the 1-80 Hz band limiting of the meter (DIN 45669-1:2010 Formulae (3), (4)).
+KB = Weighting("KB", "DIN 4150-2:1999 6.2 (H_KB = 1/sqrt(1 + (f0/f)^2), f0 = 5.6 Hz) in the "
+               "DIN 45669-1:2010 meter (band limiting 1-80 Hz: Butterworth pairs at 0.8 and 100 Hz)",
+               "velocity", highpass_hz=0.8, lowpass_hz=100.0, velocity_corner_hz=5.6)
 
 WEIGHTINGS = {w.name: w for w in (W_K, W_D, W_B, W_M, KB)}
 

@@ -47,22 +47,22 @@ def test_kb_fmax_of_a_5_6_hz_tone():
     assert late.min() == pytest.approx(v0 / 2 * math.sqrt(1 - g), rel=2e-3)
 
 
-# DIN 45669-1:2010 Table 9: the KB_F(t) (steady mean) and KB_Fmax a meter shows for a 1 mm/s
-# sine, building working range (typed from the public transcription KB_TEST_INDICATIONS in
-# jmrplens/phonometry, src/phonometry/vibration/immission/vibration_meter.py). The table includes
-# the meter's 1-80 Hz band limiting, which `KB` leaves out: at 5.6 Hz it changes nothing (0.02 %),
-# at 31.5 Hz it takes 0.5 % off (low pass at 100 Hz), hence the tolerances.
-DIN_45669_1_TABLE_9 = {5.6: (0.500, 0.528, 0.002), 31.5: (0.693, 0.700, 0.007)}
+# DIN 45669-1:2010 Table 9: the KB_F(t) (its time mean, in the steady state) and KB_Fmax a meter of the building working
+# range shows for a 1 mm/s sine, printed to 3 decimals (typed from the public transcription
+# KB_TEST_INDICATIONS in jmrplens/phonometry, src/phonometry/vibration/immission/vibration_meter.py).
+DIN_45669_1_TABLE_9 = {1.0: (0.103, 0.130), 5.6: (0.500, 0.528), 31.5: (0.693, 0.700),
+                       80.0: (0.594, 0.597), 315.0: (0.071, 0.071)}
 
 
 @pytest.mark.parametrize("f", sorted(DIN_45669_1_TABLE_9))
 def test_kb_f_of_a_1_mm_s_sine_against_din_45669_1_table_9(f):
-    kb_f_mean, kb_fmax, tolerance = DIN_45669_1_TABLE_9[f]
-    t = _t(20.0)
+    kb_f_mean, kb_fmax = DIN_45669_1_TABLE_9[f]
+    t = _t(24.0)
     kb_mm_s = 1e3 * A.kb_f(1e-3 * np.sin(2 * np.pi * f * t), FS)
-    late = kb_mm_s[t > 8.0]
-    assert np.sqrt(np.mean(late ** 2)) == pytest.approx(kb_f_mean, rel=tolerance)
-    assert late.max() == pytest.approx(kb_fmax, rel=tolerance)
+    late = kb_mm_s[t > 12.0]
+    # within one unit of the last printed digit (5.6 Hz: 0.5274 printed 0.528)
+    assert late.mean() == pytest.approx(kb_f_mean, abs=1e-3)
+    assert late.max() == pytest.approx(kb_fmax, abs=1e-3)
 
 
 def test_kb_f_step_response_gives_the_fast_time_constant():

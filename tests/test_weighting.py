@@ -66,7 +66,9 @@ def _definition(w, f):
     h = np.full_like(s, w.gain_factor)
     if w.highpass_hz is not None:
         w1 = 2 * np.pi * w.highpass_hz
-        h *= 1 / (1 + math.sqrt(2) * w1 / s + (w1 / s) ** 2) if w.highpass_order == 2 else 1 / (1 + w1 / s)
+        h *= 1 / (1 + math.sqrt(2) * w1 / s + (w1 / s) ** 2)
+    if w.velocity_corner_hz is not None:
+        h *= 1 / (1 + 2 * np.pi * w.velocity_corner_hz / s)
     if w.lowpass_hz is not None:
         w2 = 2 * np.pi * w.lowpass_hz
         h *= 1 / (1 + math.sqrt(2) * s / w2 + (s / w2) ** 2)
@@ -88,9 +90,10 @@ def test_transfer_equals_the_definition(w):
 
 def test_closed_forms_of_kb_and_wm():
     f = metrics.third_octave_bands()[1]
-    # DIN 4150-2: |H_KB| = 1 / sqrt(1 + (5.6/f)^2)
-    assert np.allclose(KB.magnitude(f), 1 / np.sqrt(1 + (5.6 / f) ** 2), rtol=1e-12)
-    assert KB.magnitude([5.6])[0] == pytest.approx(1 / math.sqrt(2), rel=1e-12)
+    # DIN 4150-2: |H_KB| = 1 / sqrt(1 + (5.6/f)^2), times the DIN 45669-1 band limiting
+    # 1 / sqrt(1 + (0.8/f)^4) / sqrt(1 + (f/100)^4)
+    kb_band = 1 / np.sqrt(1 + (0.8 / f) ** 4) / np.sqrt(1 + (f / 100.0) ** 4)
+    assert np.allclose(KB.magnitude(f), kb_band / np.sqrt(1 + (5.6 / f) ** 2), rtol=1e-12)
     # ISO 2631-2 W_m: Q4 = 0.5 and f3 = f4 reduce the transition to 1 / (1 + s/w3)
     band = 1 / np.sqrt(1 + (0.7943 / f) ** 4) / np.sqrt(1 + (f / 100.0) ** 4)
     assert np.allclose(W_M.magnitude(f), band / np.sqrt(1 + (f / 5.684) ** 2), rtol=1e-10)
