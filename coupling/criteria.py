@@ -18,8 +18,8 @@ Sources:
 - UNI 9614:2017, *Misura delle vibrazioni negli edifici e criteri di valutazione del disturbo*,
   clause 9 (limits of the source's statistic V_sor = a_w,95 in mm/s^2, W_m weighted).
 - BS 6472-1:2008, *Guide to evaluation of human exposure to vibration in buildings, Part 1*,
-  Table 1: VDV ranges for residential buildings, m/s^1.75, 16 h day and 8 h night; the upper end
-  of "low probability of adverse comment" is taken as the limit.
+  Table 1: VDV ranges for residential buildings, m/s^1.75, 16 h day (07-23 h) and 8 h night
+  (23-07 h); the upper end of "low probability of adverse comment" is taken as the limit.
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ __all__ = ["Criterion", "CRITERIA", "STANDARDS", "PERIODS", "lookup", "fta_event
 
 #: Standards with criteria, as named in the site's ``[assessment] standards``.
 STANDARDS = ("fta", "din4150", "uni9614", "bs6472")
-#: Assessment periods: day 06-22 h (16 h), night 22-06 h (8 h) in all four sources.
+#: Assessment periods: day 16 h, night 8 h. DIN 4150-2 and UNI 9614 put the day at 06-22 h;
+#: BS 6472-1:2008 at 07-23 h (night 23-07 h); FTA counts events per day and has no period.
 PERIODS = ("day", "night")
 PERIOD_HOURS = {"day": 16.0, "night": 8.0}
 

@@ -4,7 +4,9 @@ import pytest
 
 from coupling import criteria
 
-# FTA 2018 Table 6-3: (category, events) -> (GBV VdB re 1 micro-in/s, GBN dBA); None: N/A
+# FTA 2018 Table 6-3: (category, events) -> (GBV VdB re 1 micro-in/s, GBN dBA); None: N/A.
+# Frequent and infrequent columns equal the FTA table as reproduced in public environmental impact
+# statements (1995/2006 manual); the occasional column has no second copy (docs/assessment.md).
 FTA_2018_TABLE_6_3 = {
     ("category_1", "frequent"): (65, None), ("category_1", "occasional"): (65, None),
     ("category_1", "infrequent"): (65, None),
@@ -13,11 +15,14 @@ FTA_2018_TABLE_6_3 = {
     ("category_3", "frequent"): (75, 40), ("category_3", "occasional"): (78, 43),
     ("category_3", "infrequent"): (83, 48),
 }
-# FTA 2018 6.2 Option B, detailed-analysis band criteria (VdB re 1 micro-in/s, 8-80 Hz)
+# FTA 2018 6.2 Option B, detailed-analysis band criteria (VdB re 1 micro-in/s, 8-80 Hz); no second
+# copy found (docs/assessment.md)
 FTA_2018_DETAILED = {("workshop", "day"): 90, ("workshop", "night"): 90, ("office", "day"): 84,
                      ("residential", "day"): 78, ("residential", "night"): 72,
                      ("operating_rooms", "night"): 72}
-# DIN 4150-2:1999 Table 1: area -> day (A_u, A_o, A_r), night (A_u, A_o, A_r)
+# DIN 4150-2:1999 Table 1: area -> day (A_u, A_o, A_r), night (A_u, A_o, A_r); cross-checked, all
+# 30 cells, with the transcription GUIDE_VALUES (edition 1999) of jmrplens/phonometry,
+# src/phonometry/vibration/immission/people.py
 DIN_4150_2_TABLE_1 = {
     "industrial": ((0.4, 6, 0.2), (0.3, 0.6, 0.15)),
     "commercial": ((0.3, 6, 0.15), (0.2, 0.4, 0.1)),
@@ -25,7 +30,7 @@ DIN_4150_2_TABLE_1 = {
     "residential": ((0.15, 3, 0.07), (0.1, 0.2, 0.05)),
     "special": ((0.1, 3, 0.05), (0.1, 0.15, 0.05)),
 }
-# UNI 9614:2017 clause 9: V_sor limits, mm/s^2
+# UNI 9614:2017 clause 9: V_sor limits, mm/s^2; no second copy found (docs/assessment.md)
 UNI_9614_2017 = {("residential", "day"): 7.2, ("residential", "night"): 3.6,
                  ("residential_holiday", "day"): 5.4, ("workplace", "day"): 14.0,
                  ("hospital", "night"): 2.0, ("nursery_care_home", "day"): 3.6,
