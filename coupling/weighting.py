@@ -15,8 +15,9 @@ weighting as the product of four second-order factors, ``s = j 2 pi f``, ``w_i =
 - acceleration-velocity transition ``H_t = (1 + s/w3) / (1 + s/(Q4 w4) + (s/w4)^2)``,
 - upward step ``H_s = (1 + s/(Q5 w5) + (s/w5)^2) / (1 + s/(Q6 w6) + (s/w6)^2) (w5/w6)^2``,
 
-times a constant gain ``K``: 1.024 for W_b, 1 for the others. ISO 8041-1:2017 Table B.1 tabulates
-W_b as 1.024 times the product of the four factors (the ratio is 1.0240 +- 0.0005 in all 37 bands
+times a constant gain ``K``: 1.024 for W_b, 1 for the others (ISO 8041-1:2017 Table 3, the master
+parameters of all its weightings). Its Table B.1 tabulates W_b as 1.024 times the product of the
+four factors (the ratio is 1.0240 +- 0.0005 in all 37 bands
 0.1-400 Hz), and BS 6841:1987 writes W_b with the plateau 0.4 below 2 Hz:
 ``K (w5/w6)^2 = 1.024 x 0.390625 = 0.400``.
 
@@ -185,7 +186,7 @@ W_D = Weighting("W_d", "ISO 2631-1:1997 Annex A (transfer-function parameters)",
                 lowpass_hz=100.0, transition_f3_hz=2.0, transition_f4_hz=2.0, transition_q4=0.63)
 #: BS 6841:1987 W_b (the weighting of BS 6472-1:2008 clause 3.3 for vertical vibration in
 #: buildings; ISO 2631-4:2001 and ISO 8041-1:2017 use the same parameters), with the gain
-#: K = 1.024 of ISO 8041-1 (its Table B.1 factors are 1.024 x the product of the four factors).
+#: K = 1.024 of ISO 8041-1:2017 Table 3 (its Table B.1 factors are 1.024 x the four factors).
 W_B = Weighting("W_b", "BS 6841:1987 / ISO 2631-4:2001 / ISO 8041-1:2017 (K = 1.024), used by "
                 "BS 6472-1:2008 3.3", "acceleration",
                 highpass_hz=0.4, lowpass_hz=100.0, transition_f3_hz=16.0, transition_f4_hz=16.0,
