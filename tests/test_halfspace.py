@@ -1,0 +1,224 @@
+"""The layered half-space reference (coupling.halfspace) against closed forms and itself."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import special
+
+from coupling.greens import stokes_green, stokes_soil_frf
+from coupling.halfspace import Layer, layered_halfspace_receptance, rayleigh_wave_speed_m_s
+from coupling.halfspace import _layered_response, _profile
+
+SAND = dict(shear_wave_speed_m_s=300.0, poisson_ratio=0.3, density_kg_m3=2000.0, damping_ratio=0.02)
+HALF = Layer(None, **SAND)
+SOFT = Layer(6.0, 150.0, 0.35, 1800.0, 0.03)
+STIFF = Layer(None, 800.0, 0.25, 2200.0, 0.02)
+
+
+def _receptance(layers, **kwargs):
+    return layered_halfspace_receptance(layers, **kwargs)
+
+
+def _lamb_parts(layer, omega, k):
+    """Surface load on a half-space: w(k) = -k_s^2 nu_p / (mu F(k)), F the Rayleigh function.
+
+    (Derived by hand from the potentials; Graff, *Wave motion in elastic solids*, eq. 8.1.20.)
+    Returns the numerator, F and dF/dk.
+    """
+    mu = layer.shear_modulus_pa
+    ks2 = layer.density_kg_m3 * omega**2 / mu
+    kp2 = layer.density_kg_m3 * omega**2 / layer.p_wave_modulus_pa
+    nu_p, nu_s = np.sqrt(k**2 - kp2), np.sqrt(k**2 - ks2)
+    f = (2 * k**2 - ks2) ** 2 - 4 * k**2 * nu_p * nu_s
+    df = 8 * k * (2 * k**2 - ks2) - 8 * k * nu_p * nu_s - 4 * k**3 * (nu_s / nu_p + nu_p / nu_s)
+    return -ks2 * nu_p / mu, f, df
+
+
+def test_stiffness_kernel_is_the_closed_form_of_lambs_problem():
+    omega = 2 * math.pi * 20.0
+    k = np.linspace(0.01, 8.0, 50)
+    kernel = _layered_response(_profile([HALF]), omega, k, 0.0, np.array([0.0]))[:, 0]
+    numerator, f, _ = _lamb_parts(HALF, omega, k)
+    np.testing.assert_allclose(kernel, numerator / f, rtol=1e-10)
+    # and it tends to Boussinesq's (1 - nu) / (mu k)
+    big = np.array([2000.0])
+    static = (1 - 0.3) / (HALF.shear_modulus_pa * big)
+    kernel = _layered_response(_profile([HALF]), omega, big, 0.0, np.array([0.0]))[:, 0]
+    assert abs(kernel[0] / static[0] - 1) < 1e-5
+
+
+@pytest.mark.parametrize("frequency", [50.0, 120.0])
+def test_deep_point_source_is_the_full_space_stokes_solution(frequency):
+    # 300 m below the surface the reflection has travelled 600 m: exp(-xi k_s 600) < 2e-5 at 50 Hz.
+    distance = np.array([0.0, 1.0, 3.0, 8.0])
+    xz = [(0.0, 303.0), (2.0, 300.0), (1.0, 298.0)]
+    h = _receptance([HALF], source_depth_m=300.0, frequency_hz=[frequency],
+                    receiver_offset_m=[x for x, _ in xz], receiver_depth_m=[z for _, z in xz],
+                    distance_m=distance)
+    position = np.array([[[x, 300.0 - z, d] for d in distance] for x, z in xz])
+    stokes = stokes_green([frequency], position, HALF.full_space())[..., 1, 1]
+    np.testing.assert_allclose(h, stokes, rtol=2e-5)
+
+
+def test_deep_source_by_the_wavenumber_integral_alone_is_stokes():
+    # The receivers lie in a second layer of the same material: the integral then carries the
+    # whole field (no closed-form part), so this checks its normalisation and the J0 transform.
+    two = [Layer(299.0, **SAND), Layer(None, **SAND)]
+    distance = np.array([0.0, 1.0, 3.0, 10.0])
+    xz = [(0.0, 303.0), (2.0, 301.0), (1.0, 299.5)]
+    h = _receptance(two, source_depth_m=297.0, frequency_hz=[80.0],
+                    receiver_offset_m=[x for x, _ in xz], receiver_depth_m=[z for _, z in xz],
+                    distance_m=distance)
+    position = np.array([[[x, 297.0 - z, d] for d in distance] for x, z in xz])
+    stokes = stokes_green([80.0], position, HALF.full_space())[..., 1, 1]
+    np.testing.assert_allclose(h, stokes, rtol=2e-6)
+
+
+def test_deep_footprint_source_is_the_footprint_averaged_stokes_solution():
+    distance = np.array([0.0, 0.5, 2.0, 6.0])
+    h = _receptance([HALF], source_depth_m=300.0, frequency_hz=[60.0, 150.0],
+                    receiver_offset_m=[0.0, 2.0, 1.0], receiver_depth_m=[300.0, 300.0, 298.0],
+                    distance_m=distance, footprint_width_m=0.3, footprint_length_m=0.2)
+    stokes = stokes_soil_frf([60.0, 150.0], distance, shear_wave_speed_m_s=300.0, poisson_ratio=0.3,
+                             density_kg_m3=2000.0, loss_factor=0.04, footprint_length_m=0.2,
+                             footprint_width_m=0.3, receivers={"a": (2.0, 0.0), "b": (1.0, 2.0)},
+                             load_xy_m=(0.0, 0.0), progress=False)
+    np.testing.assert_allclose(h[:, 0], stokes.invert_m_per_n, rtol=2e-5)
+    np.testing.assert_allclose(h[:, 1:], stokes.receiver_m_per_n, rtol=2e-5)
+
+
+def _mindlin(radius, depth, source_depth, layer):
+    """Mindlin (1936): vertical displacement of a half-space, vertical point force at depth c."""
+    mu, nu, c, z = layer.shear_modulus_pa, layer.poisson_ratio, source_depth, depth
+    r1, r2 = np.hypot(radius, z - c), np.hypot(radius, z + c)
+    return ((3 - 4 * nu) / r1 + (8 * (1 - nu) ** 2 - (3 - 4 * nu)) / r2 + (z - c) ** 2 / r1**3
+            + ((3 - 4 * nu) * (z + c) ** 2 - 2 * c * z) / r2**3 + 6 * c * z * (z + c) ** 2 / r2**5) \
+        / (16 * math.pi * mu * (1 - nu))
+
+
+def test_static_limit_is_mindlin_and_boussinesq():
+    # f -> 0: G = G_0 + O(f) with an O(f) term the Richardson step 2 G(f/2) - G(f) removes;
+    # what is left is O(f^2): a factor 4 per halving, and below 1e-5 at 0.01 Hz.
+    layer = Layer(None, 200.0, 0.3, 2000.0, 0.01)
+    radius = np.array([0.0, 2.0, 5.0, 10.0, 20.0])
+    depth = np.array([0.0, 4.0, 14.0])        # the surface (Boussinesq-like) and buried
+    exact = _mindlin(radius[None, :], depth[:, None], 10.0, layer)
+    errors = []
+    for f in (0.04, 0.02):
+        h = _receptance([layer], source_depth_m=10.0, frequency_hz=[f, f / 2],
+                        receiver_offset_m=np.zeros(3), receiver_depth_m=depth, distance_m=radius)
+        errors.append(np.abs((2 * h[1] - h[0]) / exact - 1).max())
+    assert errors[1] < 5e-5
+    assert 3.0 < errors[0] / errors[1] < 6.0
+    # Boussinesq on the surface for a surface load: (1 - nu) / (2 pi mu R)
+    h = _receptance([layer], source_depth_m=0.0, frequency_hz=[0.02, 0.01], receiver_offset_m=[0.0],
+                    receiver_depth_m=[0.0], distance_m=[2.0, 5.0, 10.0])
+    boussinesq = (1 - 0.3) / (2 * math.pi * layer.shear_modulus_pa * np.array([2.0, 5.0, 10.0]))
+    np.testing.assert_allclose(2 * h[1, 0] - h[0, 0], boussinesq, rtol=1e-4)
+
+
+def test_lamb_far_field_is_the_rayleigh_wave():
+    # Surface load, surface receiver: far out the field is the Rayleigh pole's,
+    # -i/2 k_R Res H0^(2)(k_R R), with k_R = omega / (c_R sqrt(1 + 2 i xi)), c_R from the Rayleigh
+    # equation; the body waves along the surface decay like R^-2 (times their own damping).
+    layer = Layer(None, 200.0, 0.3, 2000.0, 0.01)
+    c_r = rayleigh_wave_speed_m_s(200.0, 0.3)
+    assert c_r == pytest.approx(0.9274 * 200.0, rel=1e-4)      # nu = 0.3 (Achenbach, Table 5.1)
+    f = 200.0
+    omega = 2 * math.pi * f
+    k_r = omega / (c_r * np.sqrt(1 + 0.02j))
+    numerator, _, df = _lamb_parts(layer, omega, k_r)
+    radius = np.array([10.0, 20.0, 30.0, 40.0, 50.0])
+    rayleigh = -0.5j * k_r * numerator / df * special.hankel2(0, k_r * radius)
+    h = _receptance([layer], source_depth_m=0.0, frequency_hz=[f], receiver_offset_m=[0.0],
+                    receiver_depth_m=[0.0], distance_m=radius)[0, 0]
+    relative = np.abs(h / rayleigh - 1)
+    assert relative.max() < 0.03 and relative[-1] < 0.01
+    # decay: sqrt(R) |w| exp(xi_R k_R R) is constant to the body-wave remainder
+    envelope = np.sqrt(radius) * np.abs(h) * np.exp(-k_r.imag * radius)
+    np.testing.assert_allclose(envelope / envelope[-1], 1.0, atol=0.04)
+    body = np.abs(h - rayleigh) * radius**2 * np.exp(0.01 * omega / layer.compressional_wave_speed_m_s
+                                                    * radius)
+    assert body.max() / body.min() < 3.0
+
+
+def test_a_layer_of_the_half_space_material_changes_nothing():
+    kwargs = dict(source_depth_m=12.0, frequency_hz=[8.0, 40.0, 150.0],
+                  receiver_offset_m=[0.0, 0.0, 15.0, 3.0], receiver_depth_m=[12.0, 0.0, 0.0, 20.0],
+                  distance_m=[0.0, 2.0, 10.0, 30.0], footprint_width_m=0.3, footprint_length_m=0.2)
+    one = _receptance([HALF], **kwargs)
+    split = _receptance([Layer(5.0, **SAND), Layer(11.0, **SAND), Layer(None, **SAND)], **kwargs)
+    np.testing.assert_allclose(split, one, rtol=1e-6, atol=1e-6 * np.abs(one).max())
+
+
+def test_reciprocity_in_a_two_layer_half_space():
+    soil = [SOFT, STIFF]
+    offset, distance = 4.0, np.array([0.0, 3.0, 12.0])
+    for z_source, z_receiver in ((9.0, 0.0), (3.0, 10.0), (2.0, 5.0)):
+        forward = _receptance(soil, source_depth_m=z_source, frequency_hz=[5.0, 30.0, 90.0],
+                              receiver_offset_m=[offset], receiver_depth_m=[z_receiver],
+                              distance_m=distance)
+        backward = _receptance(soil, source_depth_m=z_receiver, frequency_hz=[5.0, 30.0, 90.0],
+                               receiver_offset_m=[offset], receiver_depth_m=[z_source],
+                               distance_m=distance)
+        np.testing.assert_allclose(forward, backward, rtol=1e-6)
+
+
+def test_two_layer_result_converges_with_the_quadrature_tolerance():
+    kwargs = dict(source_depth_m=10.0, frequency_hz=[4.0, 60.0, 250.0],
+                  receiver_offset_m=[0.0, 0.0, 20.0, 50.0], receiver_depth_m=[10.0, 0.0, 0.0, 0.0],
+                  distance_m=[0.0, 5.0, 25.0, 50.0], footprint_width_m=0.3, footprint_length_m=0.2)
+    loose = _receptance([SOFT, STIFF], rtol=1e-4, **kwargs)
+    tight = _receptance([SOFT, STIFF], rtol=1e-10, **kwargs)
+    scale = np.abs(tight).max(axis=(1, 2), keepdims=True)
+    assert np.abs(loose - tight).max() > 0   # the tolerance is used
+    assert np.all(np.abs(loose - tight) < 3e-4 * scale)
+    default = _receptance([SOFT, STIFF], **kwargs)
+    assert np.all(np.abs(default - tight) < 1e-7 * scale)
+    # in dB at every point above -60 dB of the driving point, far below the FE's 0.5 dB
+    level = np.abs(tight) > 1e-3 * scale
+    db = 20 * np.log10(np.abs(default[level] / tight[level]))
+    assert np.abs(db).max() < 1e-4
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(layers=[]), "layers must be a non-empty"),
+    (dict(layers=[Layer(3.0, **SAND)]), "must be the half-space"),
+    (dict(layers=[HALF, HALF]), "only the last layer"),
+    (dict(layers=[SOFT, "clay"]), r"layers\[1\] must be a Layer"),
+    (dict(source_depth_m=-1.0), "source_depth_m must be a finite number >= 0 m"),
+    (dict(source_depth_m=6.0), "lies on a layer interface"),
+    (dict(frequency_hz=[0.0, 10.0]), "frequency_hz must be finite and > 0 Hz"),
+    (dict(receiver_depth_m=[-2.0]), "receiver_depth_m must be finite and >= 0 m"),
+    (dict(receiver_offset_m=[1.0, 2.0]), "receiver_offset_m must be finite m with the shape"),
+    (dict(distance_m=[np.nan]), "distance_m must be finite"),
+    (dict(footprint_width_m=0.3), "must both be 0 .point force. or both > 0"),
+    (dict(footprint_length_m=-0.2), "footprint_length_m must be a finite number >= 0 m"),
+    (dict(rtol=0.5), r"rtol must be in \[1e-13, 1e-2\]"),
+    (dict(quadrature_order=1), "quadrature_order must be an integer >= 2"),
+    (dict(receiver_offset_m=[0.0], receiver_depth_m=[10.0]), "displacement is infinite"),
+    (dict(receiver_offset_m=[0.1], receiver_depth_m=[10.0], footprint_width_m=0.3,
+          footprint_length_m=0.2), "lies on the footprint's strip"),
+])
+def test_bad_inputs_are_named(change, match):
+    kwargs = dict(layers=[SOFT, STIFF], source_depth_m=10.0, frequency_hz=[10.0],
+                  receiver_offset_m=[5.0], receiver_depth_m=[0.0], distance_m=[0.0, 1.0])
+    kwargs.update(change)
+    layers = kwargs.pop("layers")
+    with pytest.raises((ValueError, TypeError), match=match):
+        layered_halfspace_receptance(layers, **kwargs)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("thickness_m", 0.0, "thickness_m must be > 0 m, or None"),
+    ("shear_wave_speed_m_s", -1.0, "shear_wave_speed_m_s must be > 0 m/s"),
+    ("poisson_ratio", 0.5, r"poisson_ratio must be in \(-1, 0.5\)"),
+    ("density_kg_m3", float("inf"), "density_kg_m3 must be > 0 kg/m"),
+    ("damping_ratio", 0.0, r"damping_ratio must be in \(0, 0.5\)"),
+])
+def test_bad_layers_are_named(field, value, match):
+    values = dict(thickness_m=2.0, **SAND)
+    values[field] = value
+    with pytest.raises(ValueError, match=match):
+        Layer(**values)
