@@ -88,7 +88,8 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 _TAIL = 30.0              # exp(-30) ~ 1e-13: where the evanescent integrand is cut
 _WAVE_RANGE = 2.0         # k up to 2 omega / min(V_s) holds every pole and branch point
 _MAX_NODES = 400_000      # wavenumbers per frequency before the refinement gives up
-_SPLINE_STEP = 0.25       # radial grid step times the largest significant wavenumber
+_SPLINE_STEP = 0.5        # radial grid step times the largest significant wavenumber
+_BESSEL_PERIODS = 6       # longest initial panel, in periods of J0 at the farthest radius
 
 
 @dataclass(frozen=True)
@@ -481,34 +482,38 @@ def layered_halfspace_receptance(
 
     # Where each receiver needs the reflected field: radii and weights of its averaging rule.
     radii, rule = _averaging_rules(offset, invert, distance, width, length, quadrature_order)
-    max_radius = max(float(np.max(radii)), 1e-9)
-    result = np.zeros((frequency.size, offset.size, distance.size), dtype=complex)
-    result += _singular_parts(groups, depth, offset, invert, distance, frequency, width, length,
-                              source_layer, top_layer, source_depth_m)
-    speeds = [layer.shear_wave_speed_m_s for layer in profile.layers]
-    group_index = {g.depth_m: i for i, g in enumerate(groups)}
-    column = np.array([group_index[z] for z in depth])
+    result = _singular_parts(groups, depth, offset, invert, distance, frequency, width, length,
+                             source_layer, top_layer, source_depth_m)
+    members = [np.flatnonzero(depth == g.depth_m) for g in groups]
+    group_radii = [np.concatenate([radii[j] for j in m]) for m in members]
+    max_radius = max(float(np.max(np.concatenate(group_radii))), 1e-9)
+    min_speed = min(layer.shear_wave_speed_m_s for layer in profile.layers)
     logger.info("layered half-space: %d frequencies x %d receivers x %d distances, %d layers",
                 frequency.size, offset.size, distance.size, len(profile.layers))
     for i_f, f in enumerate(frequency):
         omega = 2 * math.pi * f
-        reflected = _reflected_field(profile, omega, groups, source_depth_m, source_layer,
-                                     top_layer, radii, max_radius, min(speeds), rtol)  # (nradii, ng)
-        # rule: per receiver and distance, indices into radii with weights
-        for j in range(offset.size):
-            idx, wts = rule[j]
-            result[i_f, j] += np.einsum("dq,dq->d", wts, reflected[idx, column[j]])
+        k, weighted, k_cut, tail = _reflected_field(profile, omega, groups, source_depth_m,
+                                                    source_layer, top_layer, max_radius, min_speed, rtol)
+        for g, group in enumerate(groups):
+            keep = k <= k_cut[g]
+            field = _hankel(k[keep], weighted[keep, g], group_radii[g],
+                            max(1.25 * omega / min_speed, 10.0 / group.decay_m if group.decay_m else 0.0))
+            if tail[g] != 0:
+                field = field + _algebraic_tail(group_radii[g], k_cut[g], tail[g])
+            start = 0
+            for j in members[g]:
+                result[i_f, j] += np.einsum("dq,dq->d", rule[j], field[start:start + radii[j].size]
+                                            .reshape(rule[j].shape))
+                start += radii[j].size
     return result
 
 
 def _averaging_rules(offset, invert, distance, width, length, order):
-    """All radii at which the reflected field is needed, and per receiver ``(index, weight)``.
+    """Per receiver, the radii ``(nd, q)`` at which the reflected field is needed and their weights.
 
-    Each rule has shape ``(nd, q)``: receptance = ``sum_q weight * field(radii[index])``.
+    The receptance at distance ``d`` is ``sum_q weight[d, q] * field(radius[d, q])``.
     """
-    pieces = []
-    rules = []
-    start = 0
+    radii, weights = [], []
     for j in range(offset.size):
         if width == 0.0:
             r = np.hypot(offset[j], distance)[:, None]
@@ -526,10 +531,9 @@ def _averaging_rules(offset, invert, distance, width, length, order):
             r = np.hypot(distance[:, None, None] - zs[None, :, None],
                          offset[j] - xs[None, None, :]).reshape(distance.size, -1)
             w = np.broadcast_to((wz[:, None] * wx[None, :]).reshape(1, -1), r.shape)
-        pieces.append(r.ravel())
-        rules.append((start + np.arange(r.size).reshape(r.shape), w))
-        start += r.size
-    return np.concatenate(pieces), rules
+        radii.append(r.ravel())
+        weights.append(w)
+    return radii, weights
 
 
 def _singular_parts(groups, depth, offset, invert, distance, frequency, width, length,
@@ -577,16 +581,20 @@ def _singular_parts(groups, depth, offset, invert, distance, frequency, width, l
     return out
 
 
-def _reflected_field(profile, omega, groups, source_depth_m, source_layer, top_layer, radii,
-                     max_radius, min_speed, rtol) -> np.ndarray:
-    """The wavenumber integral of what the closed forms leave, at ``radii``: ``(nradii, ng)``."""
+def _reflected_field(profile, omega, groups, source_depth_m, source_layer, top_layer,
+                     max_radius, min_speed, rtol):
+    """The integrand of what the closed forms leave, on its quadrature.
+
+    Returns the wavenumbers ``(nk,)``, ``weight * k * w(k) / (2 pi)`` per group ``(nk, ng)``,
+    per group the wavenumber ``K`` where its integral stops (beyond it the integrand is below
+    ``exp(-30)`` of its scale, or algebraic), and per group ``c_2`` of the algebraic tail
+    ``k w(k) ~ c_2 / k^2`` (0 where the integrand decays exponentially).
+    """
     depths = np.array([g.depth_m for g in groups])
     k_wave = _WAVE_RANGE * omega / min_speed
-    decays = [g.decay_m for g in groups]
-    positive = [d for d in decays if d > 0]
-    k_max = k_wave + (_TAIL / min(positive) if positive else 0.0)
-    if any(d == 0 for d in decays):
-        k_max = max(k_max, 60 * omega / min_speed)
+    k_cut = np.array([k_wave + _TAIL / g.decay_m if g.decay_m > 0 else 60 * omega / min_speed
+                      for g in groups])
+    k_max = float(k_cut.max())
     boussinesq = (1 - top_layer.poisson_ratio) / top_layer.shear_modulus_pa
     stokes_columns = [i for i, g in enumerate(groups) if g.singular == "stokes"]
     surface_columns = [i for i, g in enumerate(groups) if g.singular == "boussinesq"]
@@ -604,33 +612,55 @@ def _reflected_field(profile, omega, groups, source_depth_m, source_layer, top_l
     branch = sorted({omega / c for layer in profile.layers
                      for c in (layer.shear_wave_speed_m_s, layer.compressional_wave_speed_m_s)})
     breaks = np.array([0.0] + [b for b in branch if b < k_wave] + [k_wave, k_max])
-    bessel = 2 * math.pi / max_radius
-    tail = (k_max - k_wave) / 16 if not positive else 2.0 / min(positive)
+    # A panel's two halves, 16 points each, must hold J0(k R_max) to round-off: 3 periods each.
+    bessel = _BESSEL_PERIODS * 2 * math.pi / max_radius
+    positive = [g.decay_m for g in groups if g.decay_m > 0]
+    tail = 4.0 / min(positive) if positive else (k_max - k_wave) / 16
     max_panel = np.where(breaks[1:] <= k_wave, min(bessel, k_wave / 32), min(bessel, tail))
     k_low = omega / max(layer.compressional_wave_speed_m_s for layer in profile.layers)
     k, w, values = _integrate(integrand, breaks, max_panel, k_wave, rtol, k_low)
-    weighted = (w[:, None] * values) / (2 * math.pi)         # (nk, ng)
-    return _hankel(k, weighted, radii, k_wave, decays)
+    # Surface to surface: w - (1 - nu)/(mu k) = c_2 / k^3 (1 + O(k_s^2 / k^2)): c_2 from K.
+    tail = np.zeros(len(groups), dtype=complex)
+    if surface_columns:
+        tail[surface_columns] = integrand(np.array([k_max]))[0][0, surface_columns] * k_max**2
+    return k, (w[:, None] * values) / (2 * math.pi), k_cut, tail
 
 
-def _hankel(k, weighted, radii, k_wave, decays) -> np.ndarray:
-    """``sum_k weighted(k) J0(k R)`` at ``radii``: direct, or on a grid with a quintic spline."""
+def _algebraic_tail(radius, k_cut, c2):
+    """``(c_2 / 2 pi) int_K^inf k^-2 J0(k R) dk = (c_2 / 2 pi) R g(K R)``, ``R = 0``: ``c_2 / (2 pi K)``.
+
+    ``g(a) = int_a^inf J0(x) x^-2 dx = J0(a)/a - J1(a) - 1 + int_0^a J0`` (from
+    ``(J0/x)' = -J1/x - J0/x^2`` and ``J1/x = J0 - J1'``; ``int_0^a J0`` by ``scipy.special.itj0y0``).
+    """
+    a = k_cut * np.asarray(radius, dtype=float)
+    small = a < 1e-8
+    safe = np.where(small, 1.0, a)
+    g = special.j0(safe) / safe - special.j1(safe) - 1 + special.itj0y0(safe)[0]
+    return c2 / (2 * math.pi) * np.where(small, 1 / k_cut, radius * g)
+
+
+def _hankel(k, weighted, radii, k_top) -> np.ndarray:
+    """``sum_k weighted(k) J0(k R)`` at ``radii``: directly, or on a grid by a quintic spline.
+
+    ``k_top``: the largest wavenumber with a significant share of the field (the slowest
+    surface wave, or ``10 / delta``); the grid step is ``_SPLINE_STEP / k_top``.
+    """
     unique, inverse = np.unique(radii, return_inverse=True)
-    positive = [d for d in decays if d > 0]
-    k_top = max(k_wave, 10.0 / min(positive)) if positive else float(k.max())
     step = _SPLINE_STEP / k_top
     n_grid = int(math.ceil(unique[-1] / step)) + 8
     if unique.size <= n_grid:
         return _j0_sum(k, weighted, unique)[inverse]
     grid = (np.arange(n_grid) - 3) * step                    # J0 is even: the grid crosses R = 0
-    spline = interpolate.make_interp_spline(grid, _j0_sum(k, weighted, np.abs(grid)), k=5, axis=0)
+    spline = interpolate.make_interp_spline(grid, _j0_sum(k, weighted, np.abs(grid)), k=5)
     return spline(unique)[inverse]
 
 
-def _j0_sum(k, weighted, r, chunk: int = 2_000_000) -> np.ndarray:
-    out = np.empty((r.size, weighted.shape[1]), dtype=complex)
+def _j0_sum(k, weighted, r, chunk: int = 4_000_000) -> np.ndarray:
+    """``J0(r k) @ weighted`` for complex ``weighted (nk,)``, in real arithmetic, by blocks of r."""
+    parts = np.stack([weighted.real, weighted.imag], -1)
+    out = np.empty((r.size, 2))
     rows = max(1, chunk // max(k.size, 1))
     for start in range(0, r.size, rows):
         stop = min(start + rows, r.size)
-        out[start:stop] = special.j0(np.outer(r[start:stop], k)) @ weighted
-    return out
+        out[start:stop] = special.j0(np.outer(r[start:stop], k)) @ parts
+    return out[:, 0] + 1j * out[:, 1]

@@ -4,10 +4,11 @@ import math
 
 import numpy as np
 import pytest
-from scipy import special
+from scipy import integrate, special
 
 from coupling.greens import stokes_green, stokes_soil_frf
 from coupling.halfspace import Layer, layered_halfspace_receptance, rayleigh_wave_speed_m_s
+from coupling import halfspace
 from coupling.halfspace import _layered_response, _profile
 
 SAND = dict(shear_wave_speed_m_s=300.0, poisson_ratio=0.3, density_kg_m3=2000.0, damping_ratio=0.02)
@@ -222,3 +223,78 @@ def test_bad_layers_are_named(field, value, match):
     values[field] = value
     with pytest.raises(ValueError, match=match):
         Layer(**values)
+
+
+def test_lamb_near_field_is_an_independent_quadpack_integral():
+    # The same Hankel integral of Lamb's closed-form kernel, minus Boussinesq's (1 - nu)/(mu k),
+    # by QUADPACK to 400 k_s (breakpoints at k_p, k_s, k_R), plus Boussinesq in closed form.
+    layer = Layer(None, 200.0, 0.3, 2000.0, 0.02)
+    f = 20.0
+    omega = 2 * math.pi * f
+    c = (1 - 0.3) / layer.shear_modulus_pa
+    k_s = omega / 200.0
+    points = [omega / layer.compressional_wave_speed_m_s, k_s, omega / rayleigh_wave_speed_m_s(200.0, 0.3)]
+
+    def part(k, radius, component):
+        numerator, f_k, _ = _lamb_parts(layer, omega, k)
+        value = (numerator / f_k - c / k) * k * special.j0(k * radius) / (2 * math.pi)
+        return value.real if component == 0 else value.imag
+
+    radius = np.array([0.5, 2.0, 6.0])
+    expected = []
+    for r in radius:
+        parts = [integrate.quad(part, 0, 2 * points[-1], args=(r, i), points=points, limit=2000,
+                                epsabs=0, epsrel=1e-10)[0]
+                 + integrate.quad(part, 2 * points[-1], 400 * k_s, args=(r, i), limit=5000,
+                                  epsabs=0, epsrel=1e-8)[0] for i in (0, 1)]
+        expected.append(parts[0] + 1j * parts[1] + c / (2 * math.pi * r))
+    h = _receptance([layer], source_depth_m=0.0, frequency_hz=[f], receiver_offset_m=[0.0],
+                    receiver_depth_m=[0.0], distance_m=radius)[0, 0]
+    np.testing.assert_allclose(h, expected, rtol=1e-6)
+
+
+def test_radial_spline_matches_direct_evaluation(monkeypatch):
+    # Many receivers and distances go through the quintic spline on a radial grid; a tiny grid
+    # step forces the direct J0 sum at every radius.
+    kwargs = dict(source_depth_m=9.0, frequency_hz=[3.0, 120.0, 300.0],
+                  receiver_offset_m=[0.0, 0.0, 25.0, 4.0], receiver_depth_m=[9.0, 0.0, 0.0, 9.0],
+                  distance_m=np.linspace(0.0, 50.0, 11), footprint_width_m=0.3, footprint_length_m=0.2)
+    spline = _receptance([SOFT, STIFF], **kwargs)
+    monkeypatch.setattr(halfspace, "_SPLINE_STEP", 1e-6)
+    direct = _receptance([SOFT, STIFF], **kwargs)
+    np.testing.assert_allclose(spline, direct, rtol=2e-7)
+
+
+def test_a_thin_top_layer_is_a_first_order_perturbation():
+    # A soft surface layer of thickness h changes the half-space's field by O(h): a factor 2 per
+    # halving (about 0.6 % per cm here).
+    kwargs = dict(source_depth_m=8.0, frequency_hz=[20.0, 60.0], receiver_offset_m=[0.0, 10.0],
+                  receiver_depth_m=[0.0, 0.0], distance_m=[0.0, 6.0])
+    base = _receptance([HALF], **kwargs)
+    changes = [np.abs(_receptance([Layer(h, 150.0, 0.35, 1800.0, 0.03), HALF], **kwargs) - base)
+               for h in (0.02, 0.01, 0.005)]
+    assert np.all(changes[2] < 4e-3 * np.abs(base))
+    np.testing.assert_allclose(changes[0] / changes[1], 2.0, rtol=0.05)
+    np.testing.assert_allclose(changes[1] / changes[2], 2.0, rtol=0.025)
+
+
+def test_driving_point_absorbs_power():
+    # exp(+i omega t): the power put in by the load, -omega |F|^2 Im(H) / 2, is positive.
+    frequency = np.array([2.0, 10.0, 40.0, 100.0, 300.0])
+    h = _receptance([SOFT, STIFF], source_depth_m=10.0, frequency_hz=frequency,
+                    receiver_offset_m=[0.0], receiver_depth_m=[10.0], distance_m=[0.0],
+                    footprint_width_m=0.3, footprint_length_m=0.2)
+    assert np.all(h.imag < 0)
+
+
+def test_footprint_results_tend_to_the_point_results_away_from_the_load():
+    # A footprint of side a seen from 3-12 m: the average differs from the point value by
+    # O((k a)^2 + (a / R)^2), a factor 4 per halving of a.
+    for source, depth in ((10.0, [10.0, 0.0, 10.0]), (0.0, [0.0, 0.0, 4.0])):
+        kwargs = dict(source_depth_m=source, frequency_hz=[30.0], receiver_offset_m=[0.0, 6.0, 2.0],
+                      receiver_depth_m=depth, distance_m=[3.0, 12.0])
+        point = _receptance([SOFT, STIFF], **kwargs)
+        change = [np.abs(_receptance([SOFT, STIFF], footprint_width_m=a, footprint_length_m=a,
+                                     **kwargs) - point) for a in (0.1, 0.05)]
+        assert np.all(change[1] < 1e-3 * np.abs(point))
+        np.testing.assert_allclose(change[0] / change[1], 4.0, rtol=0.05)
