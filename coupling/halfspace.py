@@ -71,16 +71,18 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import interpolate, special
+from tqdm.auto import tqdm
 
 from .greens import (FullSpace, _gauss_pieces, _mean_inverse_distance, _point_kelvin_moments,
                      _positive, stokes_green, stokes_soil_frf)
+from .soil_frf import SoilFRF
 
-__all__ = ["Layer", "layered_halfspace_receptance", "rayleigh_wave_speed_m_s"]
+__all__ = ["Layer", "layered_halfspace_receptance", "layered_soil_frf", "rayleigh_wave_speed_m_s"]
 
 logger = logging.getLogger(__name__)
 
@@ -88,7 +90,6 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 _TAIL = 30.0              # exp(-30) ~ 1e-13: where the evanescent integrand is cut
 _WAVE_RANGE = 2.0         # k up to 2 omega / min(V_s) holds every pole and branch point
 _MAX_NODES = 400_000      # wavenumbers per frequency before the refinement gives up
-_SPLINE_STEP = 0.5        # radial grid step times the largest significant wavenumber
 _BESSEL_PERIODS = 6       # longest initial panel, in periods of J0 at the farthest radius
 
 
@@ -265,15 +266,17 @@ def _layered_response(profile: _Profile, omega: float, k: np.ndarray, source_dep
 
 
 def _full_space_response(layer: Layer, omega: float, k: np.ndarray, offset_m: float) -> np.ndarray:
-    """Vertical displacement ``(nk,)`` of the full space at ``offset_m`` below (> 0) or above the force."""
-    _, _, md, mu_, _, _ = _waves(layer, omega, k)
+    """Vertical displacement ``(nk,)`` of the full space at ``offset_m`` below (> 0) or above the force.
+
+    The force's plane joins the half-spaces below and above it: ``u_0 = (K_below + K_above)^-1 f``,
+    then the down-going (or up-going) waves carry ``u_0`` to the receiver.
+    """
+    nu_p, nu_s, md, mu_, _, _ = _waves(layer, omega, k)
     stiffness = _halfspace_stiffness(layer, omega, k) + _halfspace_stiffness(layer, omega, k, below=False)
     u0 = np.linalg.solve(stiffness, np.broadcast_to(np.array([0.0, 1.0 + 0j]), k.shape + (2,))[..., None])
-    nu_p, nu_s = _waves(layer, omega, k)[:2]
     m = md if offset_m >= 0 else mu_
     e = np.stack([np.exp(-nu_p * abs(offset_m)), np.exp(-nu_s * abs(offset_m))], -1)[..., :, None]
-    amplitudes = np.linalg.solve(m, u0) * e
-    return (m @ amplitudes)[..., 1, 0]
+    return (m @ (np.linalg.solve(m, u0) * e))[..., 1, 0]
 
 
 # ---------------------------------------------------------------------- receiver groups
@@ -403,6 +406,8 @@ def layered_halfspace_receptance(
     footprint_length_m: float = 0.0,
     rtol: float = 1e-8,
     quadrature_order: int = 8,
+    radial_step: float = 0.5,
+    progress: bool = False,
 ) -> np.ndarray:
     """Vertical receptance of a layered half-space to a buried vertical load, m/N.
 
@@ -427,6 +432,11 @@ def layered_halfspace_receptance(
         Tolerance of the adaptive wavenumber quadrature, relative to the integrand's scale.
     quadrature_order : int, default: 8
         Gauss-Legendre points per linear piece of the footprint averages of the reflected field.
+    radial_step : float, default: 0.5
+        Step of the radial grid of the spline, times the largest significant wavenumber (the
+        slowest surface wave's, or ``10 / delta``), rad; 0 evaluates ``J0`` at every radius.
+    progress : bool, default: False
+        Show a progress bar over frequencies.
 
     Returns
     -------
@@ -460,6 +470,9 @@ def layered_halfspace_receptance(
         raise ValueError(f"rtol must be in [1e-13, 1e-2] (relative), got {rtol!r}")
     if isinstance(quadrature_order, bool) or not isinstance(quadrature_order, int) or quadrature_order < 2:
         raise ValueError(f"quadrature_order must be an integer >= 2, got {quadrature_order!r}")
+    if isinstance(radial_step, bool) or not isinstance(radial_step, (int, float)) \
+            or not 0 <= radial_step <= 1:
+        raise ValueError(f"radial_step must be in [0, 1] rad (0: no spline), got {radial_step!r}")
 
     footprint = width > 0
     on_plane = depth == source_depth_m
@@ -490,14 +503,15 @@ def layered_halfspace_receptance(
     min_speed = min(layer.shear_wave_speed_m_s for layer in profile.layers)
     logger.info("layered half-space: %d frequencies x %d receivers x %d distances, %d layers",
                 frequency.size, offset.size, distance.size, len(profile.layers))
-    for i_f, f in enumerate(frequency):
+    for i_f, f in enumerate(tqdm(frequency, desc="layered half-space", unit="freq",
+                                 disable=not progress)):
         omega = 2 * math.pi * f
         k, weighted, k_cut, tail = _reflected_field(profile, omega, groups, source_depth_m,
                                                     source_layer, top_layer, max_radius, min_speed, rtol)
         for g, group in enumerate(groups):
             keep = k <= k_cut[g]
-            field = _hankel(k[keep], weighted[keep, g], group_radii[g],
-                            max(1.25 * omega / min_speed, 10.0 / group.decay_m if group.decay_m else 0.0))
+            k_top = max(1.25 * omega / min_speed, 10.0 / group.decay_m if group.decay_m else 0.0)
+            field = _hankel(k[keep], weighted[keep, g], group_radii[g], radial_step / k_top)
             if tail[g] != 0:
                 field = field + _algebraic_tail(group_radii[g], k_cut[g], tail[g])
             start = 0
@@ -550,22 +564,22 @@ def _singular_parts(groups, depth, offset, invert, distance, frequency, width, l
                                                distance[None, :]), -1)        # FEM axes, y up
             out[:, stokes] = stokes_green(frequency, pos[stokes], medium)[..., 1, 1]
         else:
-            d0 = distance if distance[0] == 0.0 else np.concatenate([[0.0], distance])
-            order = np.argsort(frequency)
+            # stokes_soil_frf wants increasing frequencies and distances from 0 (a SoilFRF)
+            f_unique, f_index = np.unique(frequency, return_inverse=True)
+            d_unique, d_index = np.unique(np.concatenate([[0.0], distance]), return_inverse=True)
+            d_index = d_index[1:]
             points = {f"r{j}": (offset[j], -depth[j]) for j in np.flatnonzero(stokes & ~invert)}
-            frf = stokes_soil_frf(frequency[order], d0, shear_wave_speed_m_s=medium.shear_wave_speed_m_s,
+            frf = stokes_soil_frf(f_unique, d_unique, shear_wave_speed_m_s=medium.shear_wave_speed_m_s,
                                   poisson_ratio=medium.poisson_ratio, density_kg_m3=medium.density_kg_m3,
                                   loss_factor=medium.loss_factor, footprint_length_m=length,
                                   footprint_width_m=width, receivers=points,
                                   load_xy_m=(0.0, -source_depth_m), progress=False)
-            back = np.empty_like(order)
-            back[order] = np.arange(order.size)
-            cut = d0.size - distance.size
             for j in np.flatnonzero(stokes):
                 if invert[j]:
-                    out[:, j] = frf.invert_m_per_n[back, cut:]
+                    block = frf.invert_m_per_n
                 else:
-                    out[:, j] = frf.receiver_m_per_n[back, frf.receiver_names.index(f"r{j}"), cut:]
+                    block = frf.receiver_m_per_n[:, frf.receiver_names.index(f"r{j}")]
+                out[:, j] = block[f_index][:, d_index]
     if np.any(surface):
         # Boussinesq: w = (1 - nu) / (2 pi mu* R) (Johnson, Contact Mechanics, eq. 3.20)
         factor = (1 - top_layer.poisson_ratio) / (2 * math.pi * top_layer.shear_modulus_pa)
@@ -639,15 +653,13 @@ def _algebraic_tail(radius, k_cut, c2):
     return c2 / (2 * math.pi) * np.where(small, 1 / k_cut, radius * g)
 
 
-def _hankel(k, weighted, radii, k_top) -> np.ndarray:
+def _hankel(k, weighted, radii, step) -> np.ndarray:
     """``sum_k weighted(k) J0(k R)`` at ``radii``: directly, or on a grid by a quintic spline.
 
-    ``k_top``: the largest wavenumber with a significant share of the field (the slowest
-    surface wave, or ``10 / delta``); the grid step is ``_SPLINE_STEP / k_top``.
+    The grid (``step`` m, 0: none) is used when it has fewer points than there are radii.
     """
     unique, inverse = np.unique(radii, return_inverse=True)
-    step = _SPLINE_STEP / k_top
-    n_grid = int(math.ceil(unique[-1] / step)) + 8
+    n_grid = int(math.ceil(unique[-1] / step)) + 8 if step > 0 else unique.size
     if unique.size <= n_grid:
         return _j0_sum(k, weighted, unique)[inverse]
     grid = (np.arange(n_grid) - 3) * step                    # J0 is even: the grid crosses R = 0
@@ -664,3 +676,74 @@ def _j0_sum(k, weighted, r, chunk: int = 4_000_000) -> np.ndarray:
         stop = min(start + rows, r.size)
         out[start:stop] = special.j0(np.outer(r[start:stop], k)) @ parts
     return out[:, 0] + 1j * out[:, 1]
+
+
+def layered_soil_frf(
+    frequency_hz,
+    distance_m,
+    *,
+    layers: Sequence[Layer],
+    source_depth_m: float,
+    footprint_length_m: float,
+    footprint_width_m: float,
+    receivers: Mapping[str, tuple[float, float]] | None = None,
+    load_xy_m: tuple[float, float] = (0.0, 0.0),
+    rtol: float = 1e-8,
+    progress: bool = True,
+) -> SoilFRF:
+    """The layered half-space without a tunnel as a :class:`SoilFRF` (as :func:`stokes_soil_frf`).
+
+    Parameters
+    ----------
+    frequency_hz : array_like, shape (nf,)
+        Frequencies in Hz, > 0, strictly increasing.
+    distance_m : array_like, shape (nd,)
+        Longitudinal distances between load and response in m, strictly increasing from 0.
+    layers : sequence of Layer
+        The soil from the free surface down, see :func:`layered_halfspace_receptance`.
+    source_depth_m : float
+        Depth of the loaded footprint below the free surface, m.
+    footprint_length_m, footprint_width_m : float
+        The pad footprint, along and across the line, m, > 0.
+    receivers : mapping of str to (x_m, y_m), optional
+        Cross-section points (FEM axes: x transverse, y vertical up), m, at or below the surface.
+    load_xy_m : (float, float), default: (0, 0)
+        Cross-section position of the centre of the loaded footprint, same axes; the ground
+        surface is at ``y = load_xy_m[1] + source_depth_m``.
+    rtol, progress
+        See :func:`layered_halfspace_receptance`.
+
+    Returns
+    -------
+    SoilFRF
+        ``attrs["model"] == "layered-halfspace"``; the invert is the footprint average at the load.
+    """
+    _positive("footprint_length_m", footprint_length_m, "m")
+    _positive("footprint_width_m", footprint_width_m, "m")
+    receivers = dict(receivers or {})
+    names = tuple(receivers)
+    xy = np.array([receivers[n] for n in names], dtype=float).reshape(len(names), 2)
+    surface_y = load_xy_m[1] + source_depth_m
+    for name, (x, y) in zip(names, xy):
+        if y > surface_y:
+            raise ValueError(f"receiver {name!r} at ({x}, {y}) m lies above the ground surface "
+                             f"y = {surface_y} m (load at y = {load_xy_m[1]} m, {source_depth_m} m "
+                             "deep); give it y <= the surface")
+    h = layered_halfspace_receptance(
+        layers, source_depth_m=source_depth_m, frequency_hz=frequency_hz,
+        receiver_offset_m=np.concatenate([[0.0], xy[:, 0] - load_xy_m[0]]),
+        receiver_depth_m=np.concatenate([[source_depth_m], surface_y - xy[:, 1]]),
+        distance_m=distance_m, footprint_width_m=footprint_width_m,
+        footprint_length_m=footprint_length_m, rtol=rtol, progress=progress)
+    attrs = {
+        "model": "layered-halfspace",
+        "layers": repr([tuple(vars(layer).values()) for layer in layers]),
+        "layer_fields": "thickness_m, shear_wave_speed_m_s, poisson_ratio, density_kg_m3, damping_ratio",
+        "source_depth_m": repr(float(source_depth_m)),
+        "footprint_length_m": repr(float(footprint_length_m)),
+        "footprint_width_m": repr(float(footprint_width_m)),
+        "load_xy_m": repr(tuple(float(c) for c in load_xy_m)),
+        "rtol": repr(rtol),
+    }
+    return SoilFRF(frequency_hz=frequency_hz, distance_m=distance_m, invert_m_per_n=h[:, 0],
+                   receiver_names=names, receiver_xy_m=xy, receiver_m_per_n=h[:, 1:], attrs=attrs)

@@ -7,8 +7,7 @@ import pytest
 from scipy import integrate, special
 
 from coupling.greens import stokes_green, stokes_soil_frf
-from coupling.halfspace import Layer, layered_halfspace_receptance, rayleigh_wave_speed_m_s
-from coupling import halfspace
+from coupling.halfspace import Layer, layered_halfspace_receptance, layered_soil_frf, rayleigh_wave_speed_m_s
 from coupling.halfspace import _layered_response, _profile
 
 SAND = dict(shear_wave_speed_m_s=300.0, poisson_ratio=0.3, density_kg_m3=2000.0, damping_ratio=0.02)
@@ -198,6 +197,7 @@ def test_two_layer_result_converges_with_the_quadrature_tolerance():
     (dict(footprint_length_m=-0.2), "footprint_length_m must be a finite number >= 0 m"),
     (dict(rtol=0.5), r"rtol must be in \[1e-13, 1e-2\]"),
     (dict(quadrature_order=1), "quadrature_order must be an integer >= 2"),
+    (dict(radial_step=2.0), r"radial_step must be in \[0, 1\] rad"),
     (dict(receiver_offset_m=[0.0], receiver_depth_m=[10.0]), "displacement is infinite"),
     (dict(receiver_offset_m=[0.1], receiver_depth_m=[10.0], footprint_width_m=0.3,
           footprint_length_m=0.2), "lies on the footprint's strip"),
@@ -253,15 +253,14 @@ def test_lamb_near_field_is_an_independent_quadpack_integral():
     np.testing.assert_allclose(h, expected, rtol=1e-6)
 
 
-def test_radial_spline_matches_direct_evaluation(monkeypatch):
-    # Many receivers and distances go through the quintic spline on a radial grid; a tiny grid
-    # step forces the direct J0 sum at every radius.
+def test_radial_spline_matches_direct_evaluation():
+    # Many receivers and distances go through the quintic spline on a radial grid;
+    # radial_step=0 sums J0 at every radius.
     kwargs = dict(source_depth_m=9.0, frequency_hz=[3.0, 120.0, 300.0],
                   receiver_offset_m=[0.0, 0.0, 25.0, 4.0], receiver_depth_m=[9.0, 0.0, 0.0, 9.0],
                   distance_m=np.linspace(0.0, 50.0, 11), footprint_width_m=0.3, footprint_length_m=0.2)
     spline = _receptance([SOFT, STIFF], **kwargs)
-    monkeypatch.setattr(halfspace, "_SPLINE_STEP", 1e-6)
-    direct = _receptance([SOFT, STIFF], **kwargs)
+    direct = _receptance([SOFT, STIFF], radial_step=0.0, **kwargs)
     np.testing.assert_allclose(spline, direct, rtol=2e-7)
 
 
@@ -298,3 +297,22 @@ def test_footprint_results_tend_to_the_point_results_away_from_the_load():
                                      **kwargs) - point) for a in (0.1, 0.05)]
         assert np.all(change[1] < 1e-3 * np.abs(point))
         np.testing.assert_allclose(change[0] / change[1], 4.0, rtol=0.05)
+
+
+def test_soil_frf_wraps_the_receptances_in_fem_axes():
+    # FEM axes: y up, the load at (0, -3) m, 10 m deep: the surface is at y = 7 m.
+    frequency, distance = np.array([5.0, 40.0]), np.array([0.0, 2.0, 8.0])
+    frf = layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
+                           footprint_length_m=0.2, footprint_width_m=0.3,
+                           receivers={"building": (20.0, 7.0), "deep": (1.0, -6.0)},
+                           load_xy_m=(0.0, -3.0), progress=False)
+    direct = _receptance([SOFT, STIFF], source_depth_m=10.0, frequency_hz=frequency,
+                         receiver_offset_m=[0.0, 20.0, 1.0], receiver_depth_m=[10.0, 0.0, 13.0],
+                         distance_m=distance, footprint_width_m=0.3, footprint_length_m=0.2)
+    np.testing.assert_allclose(frf.invert_m_per_n, direct[:, 0], rtol=1e-12)
+    np.testing.assert_allclose(frf.receiver_m_per_n, direct[:, 1:], rtol=1e-12)
+    assert frf.attrs["model"] == "layered-halfspace" and frf.receiver_names == ("building", "deep")
+    with pytest.raises(ValueError, match="'roof' at .* lies above the ground surface y = 7.0 m"):
+        layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
+                         footprint_length_m=0.2, footprint_width_m=0.3, receivers={"roof": (0.0, 8.0)},
+                         load_xy_m=(0.0, -3.0), progress=False)
