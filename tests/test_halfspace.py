@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from scipy import integrate, special
+from scipy import integrate, sparse, special
+from scipy.sparse import linalg as sparse_linalg
 
 from coupling.greens import stokes_green, stokes_soil_frf
 from coupling.halfspace import Layer, layered_halfspace_receptance, layered_soil_frf, rayleigh_wave_speed_m_s
@@ -316,3 +317,70 @@ def test_soil_frf_wraps_the_receptances_in_fem_axes():
         layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
                          footprint_length_m=0.2, footprint_width_m=0.3, receivers={"roof": (0.0, 8.0)},
                          load_xy_m=(0.0, -3.0), progress=False)
+
+
+def _finite_element_kernel(layers, omega, k, source_depth, depths, base_depth, per_wavelength):
+    """w(k) at ``depths`` by linear finite elements in z (free surface, fixed base far below).
+
+    An independent discretisation of the same plane-strain problem (``u, w ~ exp(-i k x)``, z
+    down): per element the weak form gives ``(lambda+2mu) k^2 M + mu S - rho w^2 M`` (u-u),
+    ``(lambda+2mu) S + mu k^2 M - rho w^2 M`` (w-w), ``i k (lambda C - mu C^T)`` (u-w) and
+    ``i k (mu C - lambda C^T)`` (w-u), with ``M = int N N``, ``S = int N' N'``, ``C = int N N'``.
+    """
+    tops = np.concatenate([[0.0], np.cumsum([layer.thickness_m for layer in layers[:-1]])])
+    bounds = [*tops, base_depth]
+    z = [0.0]
+    for i, layer in enumerate(layers):
+        step = 2 * math.pi * min(layer.shear_wave_speed_m_s / omega, 1 / k) / per_wavelength
+        cuts = sorted({bounds[i], bounds[i + 1]}
+                      | {d for d in (source_depth, *depths) if bounds[i] < d < bounds[i + 1]})
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            z.extend(np.linspace(a, b, max(1, math.ceil((b - a) / step)) + 1)[1:])
+    z = np.array(z)
+    m0, s0 = np.array([[2, 1], [1, 2]]) / 6, np.array([[1, -1], [-1, 1]])
+    c0 = np.array([[-0.5, 0.5], [-0.5, 0.5]])
+    h = np.diff(z)
+    index = np.searchsorted(tops, 0.5 * (z[1:] + z[:-1]), side="right") - 1
+    mu = np.array([layers[i].shear_modulus_pa for i in index])
+    p = np.array([layers[i].p_wave_modulus_pa for i in index])
+    rho_w2 = np.array([layers[i].density_kg_m3 for i in index]) * omega**2
+    lam = p - 2 * mu
+
+    def e(a):            # one coefficient per element, broadcast over its 2x2 block
+        return a[:, None, None]
+
+    blocks = {(0, 0): e(p * k**2 * h - rho_w2 * h) * m0 + e(mu / h) * s0,
+              (1, 1): e(p / h) * s0 + e(mu * k**2 * h - rho_w2 * h) * m0,
+              (0, 1): 1j * k * (e(lam) * c0 - e(mu) * c0.T),
+              (1, 0): 1j * k * (e(mu) * c0 - e(lam) * c0.T)}
+    rows, cols, values = [], [], []
+    first = np.arange(h.size)
+    for (i, j), block in blocks.items():
+        for a in range(2):
+            for b in range(2):
+                rows.append(2 * (first + a) + i)
+                cols.append(2 * (first + b) + j)
+                values.append(block[:, a, b])
+    rows, cols, values = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
+    n = 2 * z.size - 2                                   # the base node is fixed
+    matrix = sparse.csc_matrix((values, (rows, cols)), shape=(n + 2, n + 2))[:n, :n]
+    force = np.zeros(n, dtype=complex)
+    force[2 * int(np.argmin(np.abs(z - source_depth))) + 1] = 1.0
+    u = sparse_linalg.spsolve(matrix, force)
+    return np.array([u[2 * int(np.argmin(np.abs(z - d))) + 1] for d in depths])
+
+
+def test_layered_kernel_is_a_converged_finite_element_solution_in_depth():
+    # Two layers at 20 Hz, propagating and evanescent wavenumbers, source in the top layer; the
+    # base 400 m down is far enough for the damped waves (round trip below exp(-25)). Linear
+    # elements converge as h^2 (a factor 4 per halving) and their Richardson value 4 b - a / 3
+    # meets the exact stiffness kernel.
+    soil = [Layer(6.0, 150.0, 0.35, 1800.0, 0.05), Layer(None, 400.0, 0.3, 2000.0, 0.1)]
+    omega = 2 * math.pi * 20.0
+    depths = [0.0, 4.0, 10.0]
+    for k in (0.05, 0.2, 0.5, 0.8, 1.2, 2.0):
+        exact = _layered_response(_profile(soil), omega, np.array([k]), 4.0, np.array(depths))[0]
+        coarse, fine = (_finite_element_kernel(soil, omega, k, 4.0, depths, 400.0, n) for n in (40, 80))
+        errors = np.abs(coarse - exact), np.abs(fine - exact)
+        np.testing.assert_allclose(errors[0] / errors[1], 4.0, rtol=0.1)
+        assert np.all(np.abs((4 * fine - coarse) / 3 - exact) < 3e-4 * np.abs(exact))
