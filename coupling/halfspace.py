@@ -47,13 +47,15 @@ and the integral carries the rest (``O(k^{-3})``). Elsewhere the integrand decay
 
 Quadrature. ``[0, 2 omega/min(V_s)]`` holds every branch point and every pole (the Rayleigh and
 layer modes, off the real axis by the damping); beyond it the integrand only decays. The range
-``[0, k_max]`` (``k_max`` where ``exp(-k delta)`` falls below ``1e-13``) is cut at the branch
-points into panels no longer than a period of ``J_0`` at the farthest radius, integrated by
-16-point Gauss-Legendre, and each panel is halved until the 16-point rule on it and on its halves
-agree to ``rtol`` (relative to ``\int |k \tilde w|`` over the wave range, per receiver depth).
-The transform is evaluated at the needed radii directly, or, when they are more than a
-uniform radial grid fine enough for the shortest wavelength, on that grid and interpolated by a
-quintic spline.
+``[0, k_max]`` (``k_max`` where ``exp(-k delta)`` falls below ``1e-13``; ``60 omega/min(V_s)``
+surface to surface, with the ``c_2 / k^3`` tail added in closed form) is cut at the branch points
+into panels of at most 6 periods of ``J_0`` at the farthest radius, each integrated by 16-point
+Gauss-Legendre on its two halves (3 periods each: ``exp(i k R)`` to 1e-14). The panels holding
+half the estimated error (the 16-point rule on the panel against that on its halves) are halved
+until the errors sum to ``rtol`` of ``\int |k \tilde w|`` over the wave range, per receiver depth,
+round-off aside. The transform is summed at the needed radii, or, when they outnumber the points
+of a uniform radial grid of step ``radial_step / k_top`` (``k_top`` the slowest surface wave's
+wavenumber or ``10 / delta``), on that grid and interpolated by a quintic spline.
 
 Footprint load. A unit force spread uniformly over ``W`` (across, x) by ``L`` (along, z) in the
 horizontal plane of the source. A receiver on the load line (``x = 0``, source depth) returns the

@@ -49,7 +49,7 @@ def test_stiffness_kernel_is_the_closed_form_of_lambs_problem():
     assert abs(kernel[0] / static[0] - 1) < 1e-5
 
 
-@pytest.mark.parametrize("frequency", [50.0, 120.0])
+@pytest.mark.parametrize("frequency", [50.0, 300.0])
 def test_deep_point_source_is_the_full_space_stokes_solution(frequency):
     # 300 m below the surface the reflection has travelled 600 m: exp(-xi k_s 600) < 2e-5 at 50 Hz.
     distance = np.array([0.0, 1.0, 3.0, 8.0])
@@ -167,7 +167,7 @@ def test_reciprocity_in_a_two_layer_half_space():
 
 
 def test_two_layer_result_converges_with_the_quadrature_tolerance():
-    kwargs = dict(source_depth_m=10.0, frequency_hz=[4.0, 60.0, 250.0],
+    kwargs = dict(source_depth_m=10.0, frequency_hz=[2.0, 60.0, 300.0],
                   receiver_offset_m=[0.0, 0.0, 20.0, 50.0], receiver_depth_m=[10.0, 0.0, 0.0, 0.0],
                   distance_m=[0.0, 5.0, 25.0, 50.0], footprint_width_m=0.3, footprint_length_m=0.2)
     loose = _receptance([SOFT, STIFF], rtol=1e-4, **kwargs)
