@@ -13,9 +13,9 @@ every 2.5 m from 0 to 47.5 m across, 4 buried at the source depth 2, 5, 10 and 2
 
 It prints the wall and CPU time of the whole grid and the peak memory (max RSS of this process).
 The accuracy is measured on ``--check-frequencies`` (default 2, 10, 50, 150, 300 Hz): the default
-result against one with ``rtol=1e-11`` and ``J0`` summed at every radius (``radial_step=0``, the quadrature's own
-reference), as the largest difference relative to the largest receptance of each receiver, and
-in dB at every point above ``-60 dB`` of that receiver's largest receptance.
+result against one with ``rtol=1e-11`` and ``J0`` summed at every radius (``radial_step=0``, the
+quadrature's own reference), as the largest difference relative to the largest receptance of each
+receiver, and in dB at every point above ``-60 dB`` of that receiver's largest receptance.
 
 Examples
 --------

@@ -384,3 +384,27 @@ def test_layered_kernel_is_a_converged_finite_element_solution_in_depth():
         errors = np.abs(coarse - exact), np.abs(fine - exact)
         np.testing.assert_allclose(errors[0] / errors[1], 4.0, rtol=0.1)
         assert np.all(np.abs((4 * fine - coarse) / 3 - exact) < 3e-4 * np.abs(exact))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("soil", [
+    [Layer(5.0, 150.0, 0.35, 1800.0, 0.005), Layer(None, 800.0, 0.25, 2200.0, 0.005)],   # low damping
+    [Layer(8.0, 800.0, 0.25, 2200.0, 0.02), Layer(None, 150.0, 0.35, 1800.0, 0.03)],     # stiff over soft
+    [Layer(4.0, 180.0, 0.35, 1850.0, 0.03), Layer(10.0, 350.0, 0.3, 1950.0, 0.025),
+     Layer(None, 600.0, 0.3, 2100.0, 0.02)],
+    [Layer(3.0, 150.0, 0.49, 1900.0, 0.03), Layer(None, 400.0, 0.45, 2000.0, 0.02)],     # nu near 0.5
+], ids=["low-damping", "stiff-over-soft", "three-layer", "nu-0.49"])
+@pytest.mark.parametrize("source_depth", [5.5, 30.0])
+def test_the_claimed_range_converges(soil, source_depth):
+    # Corners of the range the FE is compared on: 2 and 300 Hz, 0-50 m, sources 5-30 m deep,
+    # Vs 150-800 m/s: the default against rtol=1e-11 with J0 summed at every radius.
+    kwargs = dict(source_depth_m=source_depth, frequency_hz=[2.0, 60.0, 300.0],
+                  receiver_offset_m=[0.0, 0.0, 25.0, 50.0, 3.0],
+                  receiver_depth_m=[source_depth, 0.0, 0.0, 0.0, source_depth + 2.0],
+                  distance_m=[0.0, 10.0, 50.0], footprint_width_m=0.3, footprint_length_m=0.2)
+    default = _receptance(soil, **kwargs)
+    tight = _receptance(soil, rtol=1e-11, radial_step=0.0, **kwargs)
+    scale = np.abs(tight).max(axis=(1, 2), keepdims=True)
+    assert np.all(np.abs(default - tight) < 1e-8 * scale)
+    assert np.all(np.abs(default - tight) < 1e-6 * np.abs(tight))
+    assert np.all(default[:, 0, 0].imag < 0)
