@@ -161,7 +161,7 @@ def rayleigh_wave_speed_m_s(shear_wave_speed_m_s: float, poisson_ratio: float) -
     """Rayleigh-wave speed of an undamped homogeneous half-space, m/s.
 
     The real root in ``(0, 1)`` of the Rayleigh equation in ``eta^2 = (c/V_s)^2``
-    (Achenbach, *Wave propagation in elastic solids*, eq. 5.75),
+    (Achenbach, *Wave propagation in elastic solids*, 1973, chapter 5),
     ``eta^6 - 8 eta^4 + (24 - 16 kappa^2) eta^2 - 16 (1 - kappa^2) = 0``,
     ``kappa^2 = V_s^2 / V_p^2 = (1 - 2 nu) / (2 (1 - nu))``. With hysteretic damping the speed is
     ``c_R sqrt(1 + 2 i xi)`` exactly, since every modulus carries the same factor.
@@ -583,7 +583,7 @@ def _singular_parts(groups, depth, offset, invert, distance, frequency, width, l
                     block = frf.receiver_m_per_n[:, frf.receiver_names.index(f"r{j}")]
                 out[:, j] = block[f_index][:, d_index]
     if np.any(surface):
-        # Boussinesq: w = (1 - nu) / (2 pi mu* R) (Johnson, Contact Mechanics, eq. 3.20)
+        # Boussinesq: w = (1 - nu) / (2 pi mu* R) (Johnson, Contact Mechanics, 1985, section 3.2)
         factor = (1 - top_layer.poisson_ratio) / (2 * math.pi * top_layer.shear_modulus_pa)
         for j in np.flatnonzero(surface):
             if width == 0.0:

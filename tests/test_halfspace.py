@@ -24,7 +24,7 @@ def _receptance(layers, **kwargs):
 def _lamb_parts(layer, omega, k):
     """Surface load on a half-space: w(k) = -k_s^2 nu_p / (mu F(k)), F the Rayleigh function.
 
-    (Derived by hand from the potentials; Graff, *Wave motion in elastic solids*, eq. 8.1.20.)
+    (Derived by hand from the P and SV potentials; the denominator is the Rayleigh function.)
     Returns the numerator, F and dF/dk.
     """
     mu = layer.shear_modulus_pa
@@ -90,7 +90,7 @@ def test_deep_footprint_source_is_the_footprint_averaged_stokes_solution():
 
 
 def _mindlin(radius, depth, source_depth, layer):
-    """Mindlin (1936): vertical displacement of a half-space, vertical point force at depth c."""
+    """Mindlin (Physics 7, 1936): vertical displacement of a half-space, vertical force at depth c."""
     mu, nu, c, z = layer.shear_modulus_pa, layer.poisson_ratio, source_depth, depth
     r1, r2 = np.hypot(radius, z - c), np.hypot(radius, z + c)
     return ((3 - 4 * nu) / r1 + (8 * (1 - nu) ** 2 - (3 - 4 * nu)) / r2 + (z - c) ** 2 / r1**3
@@ -125,7 +125,7 @@ def test_lamb_far_field_is_the_rayleigh_wave():
     # equation; the body waves along the surface decay like R^-2 (times their own damping).
     layer = Layer(None, 200.0, 0.3, 2000.0, 0.01)
     c_r = rayleigh_wave_speed_m_s(200.0, 0.3)
-    assert c_r == pytest.approx(0.9274 * 200.0, rel=1e-4)      # nu = 0.3 (Achenbach, Table 5.1)
+    assert c_r == pytest.approx(0.9274 * 200.0, rel=1e-4)      # the known c_R / V_s at nu = 0.3
     f = 200.0
     omega = 2 * math.pi * f
     k_r = omega / (c_r * np.sqrt(1 + 0.02j))
