@@ -23,6 +23,8 @@ is at transverse horizontal offset ``x_j`` and depth ``z_j``; the load acts at `
 
 Method
 ------
+The stiffness-matrix method rather than the thin-layer method: it is exact for any layer
+thickness at any frequency, with no sub-layers to refine and no absorbing base to justify.
 In the horizontal wavenumber domain (``f(k) = \iint f(x, y) e^{+i(k_x x + k_y y)} dx dy``, fields
 ``e^{-i k x}`` outgoing) a vertical force only excites P-SV waves, and in the direction of
 ``\mathbf k`` the problem is plane strain with wavenumber ``k = |\mathbf k|``. Each homogeneous
@@ -731,6 +733,11 @@ def layered_soil_frf(
             raise ValueError(f"receiver {name!r} at ({x}, {y}) m lies above the ground surface "
                              f"y = {surface_y} m (load at y = {load_xy_m[1]} m, {source_depth_m} m "
                              "deep); give it y <= the surface")
+        if y == load_xy_m[1] and abs(x - load_xy_m[0]) <= footprint_width_m / 2:
+            raise ValueError(f"receiver {name!r} at ({x}, {y}) m lies on the loaded footprint's strip "
+                             f"|x - {load_xy_m[0]}| <= {footprint_width_m / 2} m in the load's plane, "
+                             "where a point receptance is singular (the invert is the footprint "
+                             "average there); move it off the strip")
     h = layered_halfspace_receptance(
         layers, source_depth_m=source_depth_m, frequency_hz=frequency_hz,
         receiver_offset_m=np.concatenate([[0.0], xy[:, 0] - load_xy_m[0]]),

@@ -317,6 +317,10 @@ def test_soil_frf_wraps_the_receptances_in_fem_axes():
         layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
                          footprint_length_m=0.2, footprint_width_m=0.3, receivers={"roof": (0.0, 8.0)},
                          load_xy_m=(0.0, -3.0), progress=False)
+    with pytest.raises(ValueError, match="'pad' at .* lies on the loaded footprint's strip"):
+        layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
+                         footprint_length_m=0.2, footprint_width_m=0.3, receivers={"pad": (0.1, -3.0)},
+                         load_xy_m=(0.0, -3.0), progress=False)
 
 
 def _finite_element_kernel(layers, omega, k, source_depth, depths, base_depth, per_wavelength):
