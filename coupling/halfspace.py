@@ -384,17 +384,18 @@ def _integrate(integrand, breaks: np.ndarray, max_panel: np.ndarray, wave_end: f
 
 # ---------------------------------------------------------------------- public entry point
 
-def _array(name: str, value, *, unit: str, positive: bool = False) -> np.ndarray:
+def _array(name: str, value, *, unit: str, bound: str = ">= 0") -> np.ndarray:
+    """A non-empty 1-D float array of finite values ``> 0``, ``>= 0`` or of any sign (``bound``)."""
     try:
         array = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be numbers in {unit}, got {value!r}") from exc
     if array.ndim != 1 or array.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D array in {unit}, got shape {array.shape}")
-    bad = ~np.isfinite(array) | ((array <= 0) if positive else (array < 0))
+    bad = ~np.isfinite(array) | {"> 0": array <= 0, ">= 0": array < 0, "any": False}[bound]
     if np.any(bad):
-        bound = "> 0" if positive else ">= 0"
-        raise ValueError(f"{name} must be finite and {bound} {unit}, got {array[bad][0]!r} {unit}")
+        condition = "finite" if bound == "any" else f"finite and {bound} {unit}"
+        raise ValueError(f"{name} must be {condition}, got {array[bad][0]!r} {unit}")
     return array
 
 
@@ -455,12 +456,12 @@ def layered_halfspace_receptance(
     if source_depth_m > 0 and np.any(profile.tops_m == source_depth_m):
         raise ValueError(f"source_depth_m={source_depth_m} m lies on a layer interface (tops at "
                          f"{profile.tops_m.tolist()} m); move it into a layer, e.g. by 1 cm")
-    frequency = _array("frequency_hz", frequency_hz, unit="Hz", positive=True)
-    offset = np.atleast_1d(np.asarray(receiver_offset_m, dtype=float))
+    frequency = _array("frequency_hz", frequency_hz, unit="Hz", bound="> 0")
+    offset = _array("receiver_offset_m", receiver_offset_m, unit="m", bound="any")
     depth = _array("receiver_depth_m", receiver_depth_m, unit="m")
-    if offset.shape != depth.shape or not np.all(np.isfinite(offset)):
-        raise ValueError(f"receiver_offset_m must be finite m with the shape of receiver_depth_m "
-                         f"{depth.shape}, got {receiver_offset_m!r}")
+    if offset.shape != depth.shape:
+        raise ValueError(f"receiver_offset_m and receiver_depth_m must have one value per receiver, "
+                         f"got shapes {offset.shape} and {depth.shape}")
     distance = _array("distance_m", distance_m, unit="m")
     for name, value in (("footprint_width_m", footprint_width_m), ("footprint_length_m", footprint_length_m)):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
