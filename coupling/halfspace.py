@@ -395,7 +395,7 @@ def _array(name: str, value, *, unit: str, bound: str = ">= 0") -> np.ndarray:
     bad = ~np.isfinite(array) | {"> 0": array <= 0, ">= 0": array < 0, "any": False}[bound]
     if np.any(bad):
         condition = "finite" if bound == "any" else f"finite and {bound} {unit}"
-        raise ValueError(f"{name} must be {condition}, got {array[bad][0]!r} {unit}")
+        raise ValueError(f"{name} must be {condition}, got {float(array[bad][0])!r} {unit}")
     return array
 
 
