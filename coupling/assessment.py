@@ -9,7 +9,7 @@ receiver: the invert, the ground surface, a building foundation. For each assess
    user's one-third-octave CSV. They are applied to the record's spectrum, band by band.
 2. **Metrics** (`ReceiverMetrics`), every name with its unit and reference:
    - ISO 2631-2:2003 W_m and ISO 2631-1:1997 W_k weighted running RMS acceleration, slow (1 s) and
-     fast (0.125 s) (ISO 2631-1 eq. 2), and their maxima (MTVV, ``a_w,max``);
+     fast (0.125 s) (ISO 2631-1:1997 §6.3.1, exponential form), and their maxima (MTVV, ``a_w,max``);
    - VDV = (int a_w^4 dt)^(1/4), W_b weighted (BS 6472-1:2008 eq. 1), per passage and over the day
      and night from N passages, VDV_total = (sum VDV_i^4)^(1/4) = N^(1/4) VDV (BS 6472-1 eq. 2);
    - DIN 4150-2:1999: KB_F(t) (KB-weighted velocity, running RMS with tau = 0.125 s), KB_Fmax,

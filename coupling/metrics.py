@@ -4,7 +4,7 @@ What a user reads at the end of a prediction (docs/physics.md, "What a user read
 computed the same way for a predicted and for a measured record:
 
 - **PPV**, the peak particle velocity ``max |v(t)|``.
-- **Running RMS** with exponential time weighting (ISO 2631-1:1997 eq. 2, ISO 8041)
+- **Running RMS** with exponential time weighting (ISO 2631-1:1997 §6.3.1, its exponential form; ISO 8041)
 
   .. math:: v_\\tau(t) = \\Big[\\frac{1}{\\tau}\\int_{-\\infty}^{t} v^2(\\xi)\\,
             e^{-(t-\\xi)/\\tau}\\,d\\xi\\Big]^{1/2},
@@ -184,7 +184,7 @@ def passage_span(velocity_m_s, sample_rate_hz: float, *,
                  threshold_db: float = PASSAGE_THRESHOLD_DB) -> tuple[int, int]:
     """Sample span of the passage: the fast running level within `threshold_db` of its maximum.
 
-    The fast (0.125 s) exponential running RMS of the broadband record (ISO 2631-1 eq. 2)
+    The fast (0.125 s) exponential running RMS of the broadband record (ISO 2631-1:1997 §6.3.1, exponential form)
     follows the event closely; the passage runs from its first to its last sample at or above
     ``max - threshold_db``, the "10 dB down" duration of an event.
 
@@ -319,7 +319,7 @@ def _span_samples(passage_s, n: int, sample_rate_hz: float) -> tuple[int, int]:
 
 def running_rms(velocity_m_s, sample_rate_hz: float, *,
                 time_constant_s: float = SLOW_TIME_CONSTANT_S) -> np.ndarray:
-    """Exponentially weighted running RMS (ISO 2631-1 eq. 2), starting from rest.
+    """Exponentially weighted running RMS (ISO 2631-1:1997 §6.3.1, exponential form), starting from rest.
 
     Parameters
     ----------
