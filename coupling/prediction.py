@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics as _metrics
-from ._atomic import atomic_path, write_manifest
+from ._atomic import atomic_path, staged_folder, write_bytes, write_manifest
 from . import timehistory
 from .coupled import CoupledResult, solve_coupled
 from .measured import VelocityRecord
@@ -397,9 +397,7 @@ def write_netcdf(path, prediction: PredictionResult, *,
     ds["band_level_db"].attrs["reference_m_s"] = db_ref
     ds["band_level_vdb"].attrs["reference_m_s"] = vdb_ref
     path = Path(path)
-    with atomic_path(path) as temporary:
-        ds.to_netcdf(temporary, engine="h5netcdf")
-    return path
+    return write_bytes(path, ds.to_netcdf(engine="h5netcdf"))
 
 
 # --------------------------------------------------------------------------- figures, report
@@ -547,8 +545,14 @@ def write_report(prediction: PredictionResult, out_dir, *, figures, files,
 def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured=None,
                    frequency_hz=None, duration_s: float | None = None,
                    position_step_m: float = 0.05, figures: bool = True,
-                   hooks: Sequence[FigureHook] = (), progress: bool = True) -> PredictionResult:
-    """Predict and write everything to ``out_dir``.
+                   hooks: Sequence[FigureHook] = (), progress: bool = True,
+                   soil_csv: bool = False) -> PredictionResult:
+    """Predict and write everything to ``out_dir``, published as a whole.
+
+    The files are written into a fresh folder beside ``out_dir`` and renamed into it only when
+    all of them are whole (`coupling._atomic.staged_folder`): an interrupted or failed run (Ctrl-C,
+    a full disk) leaves ``out_dir`` as it was, and files of an earlier run that this run does not
+    write are removed, so the folder holds one run's outputs and its ``SHA256SUMS``.
 
     Parameters
     ----------
@@ -568,6 +572,8 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     hooks : sequence of FigureHook, default: ()
         Extra figures, e.g. the 3D view of the mesh coloured by the response.
     progress : bool, default: True
+    soil_csv : bool, default: False
+        Also write the soil dataset as ``soil_frf.csv`` (the analytic soil of a quick look).
 
     Returns
     -------
@@ -582,9 +588,11 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
             raise TypeError(f"measured must be a VelocityRecord, got {type(measured).__name__}")
         pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s,
                                                      measured.sample_rate_hz))
-    files = write_data(prediction, out_dir, measured=pair)
-    figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks) if figures else []
-    report = write_report(prediction, out_dir, figures=figs, files=files, measured=pair)
-    out = Path(out_dir)
-    write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
+    with staged_folder(out_dir) as out:  # published as a whole, or not at all
+        if soil_csv:
+            soil.to_csv(out / "soil_frf.csv")
+        files = write_data(prediction, out, measured=pair)
+        figs = write_figures(prediction, out, measured=pair, hooks=hooks) if figures else []
+        report = write_report(prediction, out, figures=figs, files=files, measured=pair)
+        write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
     return prediction

@@ -25,13 +25,34 @@ __all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site"]
 
 
 def load_site(path: str | Path) -> dict:
-    """Read a TOML site file into a dict (``tomllib``)."""
+    """Read a TOML site file into a dict (``tomllib``).
+
+    Every way a file can fail to be a site is a ``ValueError`` naming the file and the fix: a
+    missing file or a folder, a binary (non-UTF-8) file, a TOML syntax error (with its line and
+    column), a file with no settings at all.
+    """
     path = Path(path)
-    with path.open("rb") as stream:
-        try:
-            return tomllib.load(stream)
-        except tomllib.TOMLDecodeError as error:
-            raise ValueError(f"{path}: not a valid TOML site file: {error}") from None
+    hint = "copy sites/turin.toml and edit it (every key is documented there)"
+    if not path.exists():
+        raise ValueError(f"site file {path} does not exist: give an existing TOML file with --site, or {hint}")
+    if path.is_dir():
+        raise ValueError(f"site file {path} is a folder, not a TOML file: give the .toml file in it")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"site file {path} is not a text (UTF-8) TOML file: byte {error.start} is "
+                         f"{path.read_bytes()[error.start:error.start + 1]!r}; is it a binary file? "
+                         f"{hint}") from None
+    except OSError as error:
+        raise ValueError(f"site file {path} cannot be read: {error.strerror or error}") from None
+    try:
+        site = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"{path}: not a valid TOML site file: {error}") from None
+    if not site:
+        raise ValueError(f"site file {path} holds no settings (it is empty or all comments): "
+                         f"a site needs at least [tunnel] and [soil]; {hint}")
+    return site
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import CorruptFileError, array_digest, atomic_path, file_digest
+from ._atomic import CorruptFileError, array_digest, atomic_path, file_digest, write_bytes
 
 __all__ = ["SoilFRF", "CSV_HEADER", "CorruptFileError"]
 
@@ -288,8 +288,7 @@ class SoilFRF:
         )
         for name in ("invert_re", "invert_im", "receiver_re", "receiver_im"):
             dataset[name].attrs["units"] = "m/N"
-        with atomic_path(path) as temporary:
-            dataset.to_netcdf(temporary, engine="h5netcdf")
+        write_bytes(path, dataset.to_netcdf(engine="h5netcdf"))
         logger.info("wrote soil FRF dataset %s (%d frequencies, %d distances, %d receivers)",
                     path, self.frequency_hz.size, self.distance_m.size, len(self.receiver_names))
 

@@ -241,6 +241,11 @@ class Tunnel:
         """Read ``[tunnel]``."""
         section = site.get("tunnel", {})
         v.reject_unknown("tunnel", section, _known(cls))
+        missing = [f.name for f in fields(cls) if f.name not in section]
+        if missing:  # a missing section or key is an error: the tunnel has no defaults
+            raise ValueError(f"site section [tunnel] {'is missing' if not section else 'lacks'} "
+                             f"{', '.join(missing)}: give every key (m, Pa, -, kg/m^3, -), e.g. "
+                             "as in sites/turin.toml")
         return cls(**section)
 
 

@@ -44,6 +44,7 @@ import numpy as np
 from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
+from coupling._atomic import staged_folder
 from coupling.distributed import dask_client
 
 REPO = Path(__file__).resolve().parent.parent
@@ -259,6 +260,21 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args, parser)
     except (ValueError, TypeError, OSError) as error:  # bad site, FRF, record or sweep: named
         parser.error(str(error))
+    except KeyboardInterrupt:  # the outputs are published as a whole: the folder is as it was
+        print(f"{parser.prog}: interrupted; {_out_folder(args)} is left as it was", file=sys.stderr)
+        return 130
+
+
+def _out_folder(args: argparse.Namespace, name: str | None = None) -> Path:
+    """``--out``, default ``results/<site name>``."""
+    if args.out is not None:
+        return args.out
+    if name is None:
+        try:
+            name = CouplingSite.from_site(load_site(args.site)).name
+        except (ValueError, TypeError, OSError):
+            name = "<site name>"
+    return REPO / "results" / name
 
 
 def _check_sites(args: argparse.Namespace, sites: list[dict]) -> None:
@@ -283,7 +299,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         study = sweep.parse_sweep(args.sweep, site, optional_keys=prediction.optional_site_keys())
     _check_sites(args, [site] if study is None else [sweep.apply(site, study.key, v) for v in study.values])
     coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
-    out = args.out if args.out is not None else REPO / "results" / coupling.name
+    out = _out_folder(args, coupling.name)
     record = None
     if args.measured is not None:
         record = measured_records.read_record(args.measured, scale_m_s_per_unit=args.measured_scale,
@@ -291,9 +307,6 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     soil_for, soil_label, recomputable = _soil_provider(args, parser, site)
     logger.info("soil: %s", soil_label)
     soil = soil_for(site)
-    out.mkdir(parents=True, exist_ok=True)
-    if soil.attrs.get("model") == "stokes" and args.frf is None:
-        soil.to_csv(out / "soil_frf.csv")
     if args.save_soil is not None:
         args.save_soil.parent.mkdir(parents=True, exist_ok=True)
         if args.save_soil.suffix.lower() == ".nc":
@@ -305,11 +318,12 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         folder = out / ("sweep_" + study.key.replace(".", "_").replace("[", "").replace("]", ""))
         options = dict(soil_for=soil_for if recomputable else None, base_dir=args.site.parent,
                        duration_s=args.duration_s, progress=progress, figures=not args.no_figures)
-        if args.workers == 0 and args.scheduler is None:
-            results = sweep.run_sweep(site, study, soil, folder, **options)
-        else:
-            with dask_client(args.scheduler, workers=args.workers) as client:
-                results = sweep.run_sweep(site, study, soil, folder, client=client, **options)
+        with staged_folder(folder) as stage:  # published as a whole, or not at all
+            if args.workers == 0 and args.scheduler is None:
+                results = sweep.run_sweep(site, study, soil, stage, **options)
+            else:
+                with dask_client(args.scheduler, workers=args.workers) as client:
+                    results = sweep.run_sweep(site, study, soil, stage, client=client, **options)
         for label, result in zip(study.labels(), results):
             m = result.metrics[result.receivers[0]]
             logger.info("%s: PPV %.4g mm/s, max slow RMS %.4g mm/s", label, 1e3 * m.ppv_m_s,
@@ -320,7 +334,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                        duration_s=args.duration_s, figures=not args.no_figures,
                                        hooks=[*FIGURE_HOOKS, *([view_3d_hook(site, args.view_3d_hz)]
                                                                 if args.view_3d_hz is not None else [])],
-                                       progress=progress)
+                                       progress=progress,
+                                       soil_csv=soil.attrs.get("model") == "stokes" and args.frf is None)
     for name in result.receivers:
         m = result.metrics[name]
         logger.info("%s: PPV %.4g mm/s, max running RMS %.4g mm/s (slow) %.4g mm/s (fast), %.1f VdB",
