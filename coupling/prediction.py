@@ -37,7 +37,7 @@ from .measured import VelocityRecord
 from .psd import force_psd, velocity_psd
 from .rail import Pads, Rail
 from .roughness import Roughness
-from .site import CouplingSite, Operation
+from .site import CouplingSite, Operation, defaulted_sections
 from .site import Prediction as PredictionSettings
 from .soil_frf import SoilFRF
 from .vehicle import Train, Vehicle
@@ -546,7 +546,7 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
                    frequency_hz=None, duration_s: float | None = None,
                    position_step_m: float = 0.05, figures: bool = True,
                    hooks: Sequence[FigureHook] = (), progress: bool = True,
-                   soil_csv: bool = False) -> PredictionResult:
+                   soil_csv: bool = False, notes: Sequence[str] = ()) -> PredictionResult:
     """Predict and write everything to ``out_dir``, published as a whole.
 
     The files are written into a fresh folder beside ``out_dir`` and renamed into it only when
@@ -574,6 +574,10 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     progress : bool, default: True
     soil_csv : bool, default: False
         Also write the soil dataset as ``soil_frf.csv`` (the analytic soil of a quick look).
+    notes : sequence of str, default: ()
+        Warnings of the caller for the report (e.g. why a cached FEM dataset was not used). The
+        report also lists every site section replaced by its defaults
+        (`coupling.site.defaulted_sections`).
 
     Returns
     -------
@@ -582,6 +586,9 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     prediction = predict(site, soil, base_dir=base_dir, frequency_hz=frequency_hz,
                          duration_s=duration_s, position_step_m=position_step_m,
                          progress=progress)
+    extra = [*notes, *defaulted_sections(site)]
+    if extra:
+        prediction = dataclasses.replace(prediction, warnings=tuple(dict.fromkeys([*extra, *prediction.warnings])))
     pair = None
     if measured is not None:
         if not isinstance(measured, VelocityRecord):

@@ -21,7 +21,24 @@ from .rail import Pads, Rail
 from .roughness import Roughness, SNCFRoughness, roughness_from_site
 from .vehicle import Train
 
-__all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site"]
+__all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site", "SiteDefaultWarning",
+           "defaulted_sections"]
+
+
+class SiteDefaultWarning(UserWarning):
+    """A section missing from a site file, replaced by its documented defaults."""
+
+
+#: What a missing coupling section falls back to (the paper's values, docs/prediction.md).
+_DEFAULTS = {
+    "operation": "the train runs at 10 m/s (paper §3.1)",
+    "vehicle": "the paper's Table 1 vehicle (masses, suspension and tyre) is used",
+    "train": "the paper's train (Table 1 axle and car spacing) is used",
+    "rail": "the paper's rail and pads (Table 1: UIC 60 rail, pads every 1 m) are used",
+    "roughness": "the SNCF roughness spectrum with the paper's constants is used",
+    "prediction": "incoherent pad sum (eq. 5), 1024 Hz sampling, seed 1, receiver section at 0 m",
+    "receivers": "no receiver: the response is predicted along the invert (the load line) only",
+}
 
 
 def load_site(path: str | Path) -> dict:
@@ -53,6 +70,21 @@ def load_site(path: str | Path) -> dict:
         raise ValueError(f"site file {path} holds no settings (it is empty or all comments): "
                          f"a site needs at least [tunnel] and [soil]; {hint}")
     return site
+
+
+def _header(name: str) -> str:
+    return f"[[{name}]]" if name == "receivers" else f"[{name}]"
+
+
+def defaulted_sections(site: Mapping) -> list[str]:
+    """One message per coupling section missing from ``site``, saying what replaces it.
+
+    A missing section takes the defaults of its dataclass (the paper's values); the scripts log
+    these messages as warnings (shown under ``--quiet`` too) and the report lists them, so that
+    a section forgotten in a site file is never used silently.
+    """
+    return [f"site section {_header(name)} is missing: {what}; add {_header(name)} to the site file to choose"
+            for name, what in _DEFAULTS.items() if name not in site]
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
 from coupling._atomic import staged_folder
+from coupling.site import defaulted_sections
 from coupling.distributed import dask_client
 
 REPO = Path(__file__).resolve().parent.parent
@@ -175,26 +176,32 @@ def stokes_soil_for_site(site: dict, coupling: CouplingSite, frequency_hz: np.nd
     )
 
 
-def _cached_fem_frf(site: dict) -> Path | None:
-    """The FEM FRFs of this site if already computed: the FEM cache entry, or a dataset shipped
-    as ``results/<site name>/soil_frf.nc`` whose ``site_hash`` matches the site (a stale one is
-    ignored, with a message). The site's ``[fem] model`` says which FEM (`fem.soil_model`)."""
+def _cached_fem_frf(site: dict) -> tuple[Path | None, str]:
+    """``(path, why)``: the FEM FRFs of this site if already computed -- the FEM cache entry, or
+    a dataset shipped as ``results/<site name>/soil_frf.nc`` whose ``site_hash`` matches the
+    site -- else None and the reason none is usable (for the message). The site's ``[fem] model``
+    says which FEM (`fem.soil_model`)."""
     try:
         from fem.soil_model import cached_soil_frf, request_key
         from fem.sweep import DEFAULT_CACHE_DIR
-    except ImportError:
-        return None
+    except ImportError as error:
+        return None, f"the FEM packages cannot be imported ({error})"
     cached = cached_soil_frf(site, cache_dir=REPO / DEFAULT_CACHE_DIR)
     if cached is not None:
-        return cached
+        return cached, f"cache entry {cached}"
     key = request_key(site)
     shipped = REPO / "results" / str(site.get("name", "site")) / "soil_frf.nc"
     if shipped.exists():
-        found = SoilFRF.from_netcdf(shipped).attrs.get("site_hash")
+        try:
+            found = SoilFRF.from_netcdf(shipped).attrs.get("site_hash")
+        except (OSError, ValueError) as error:
+            return None, f"the shipped dataset {shipped} is unreadable ({error})"
         if found == key:
-            return shipped
-        logger.info("ignoring %s: made for site hash %s, this site is %s", shipped, found, key)
-    return None
+            return shipped, f"shipped dataset {shipped}"
+        return None, (f"the shipped dataset {shipped} was made for another site (site hash {found}; this "
+                      f"site is {key}: a setting that changes the FRFs differs, e.g. [soil], [tunnel], "
+                      "[[receivers]] or [fem])")
+    return None, f"no FEM dataset of this site (site hash {key}) is cached or shipped"
 
 
 def _fem_soil(site: dict, *, recompute: bool, progress: bool) -> SoilFRF:
@@ -217,31 +224,48 @@ def _read_frf(path: Path) -> SoilFRF:
     return SoilFRF.from_csv(path)
 
 
-def _soil_provider(args: argparse.Namespace, parser: argparse.ArgumentParser, site: dict):
-    """``(soil_for, label, recomputable)``: ``soil_for(site) -> SoilFRF``, what it is, and
-    whether it follows a changed site (False for a fixed FRF file)."""
+def _soil_provider(args: argparse.Namespace, site: dict):
+    """``(soil_for, label, recomputable, frequency_hz, notes)``: ``soil_for(site) -> SoilFRF``,
+    what it is, whether it follows a changed site (False for a fixed FRF file), the frequencies
+    it will have (known before any work) and warnings for the report. Nothing is computed here."""
     progress = not args.quiet
     if args.frf is not None:
-        if args.recompute_frf or args.soil != "auto":
-            parser.error("--frf excludes --soil and --recompute-frf")
         soil = _read_frf(args.frf)
-        return (lambda _site: soil), f"file {args.frf}", False
-    mode = "fem" if args.recompute_frf else args.soil
-    if mode == "auto":
-        known = _cached_fem_frf(site)
+        return (lambda _site: soil), f"file {args.frf}", False, soil.frequency_hz, []
+    from fem.settings import FemSettings
+
+    fem_frequency = FemSettings.from_site(site).frequencies_hz()
+    if args.recompute_frf:
+        logger.info("soil: recomputing the FEM FRFs (--recompute-frf: the cache and any shipped dataset "
+                    "are not read)")
+        return ((lambda s: _fem_soil(s, recompute=True, progress=progress)), _fem_label(site), True,
+                fem_frequency, [])
+    notes = []
+    if args.soil in ("auto", "fem"):
+        known, why = _cached_fem_frf(site)
         if known is not None:
             soil = SoilFRF.from_netcdf(known)
-            return (lambda s: soil if s is site else _fem_soil(s, recompute=False,
-                                                               progress=progress),
-                    f"{_fem_label(site)} ({known})", True)
-        mode = "stokes"
-    if mode == "fem":
-        return ((lambda s: _fem_soil(s, recompute=args.recompute_frf, progress=progress)),
-                _fem_label(site), True)
+            ignored = [f"--{n.replace('_', '-')}" for n in ("frequency_min_hz", "frequency_max_hz",
+                                                           "frequency_step_hz", "distance_step_m")
+                       if getattr(args, n) != _parser().get_default(n)]
+            if ignored:
+                logger.warning("soil: %s ignored: they set the analytic soil, and the %s FRFs (%s) have "
+                               "their own grid; add --soil stokes to use them", ", ".join(ignored),
+                               _fem_label(site), why)
+            return (lambda s: soil if s is site else _fem_soil(s, recompute=False, progress=progress),
+                    f"{_fem_label(site)} ({why})", True, soil.frequency_hz, [])
+        if args.soil == "fem":
+            logger.warning("soil: computing the %s FRFs: %s", _fem_label(site), why)
+            return ((lambda s: _fem_soil(s, recompute=False, progress=progress)), _fem_label(site), True,
+                    fem_frequency, [])
+        # --soil auto without FEM FRFs: a fall-back to another soil model, said loudly
+        note = (f"soil model fall-back: the site's {_fem_label(site)} FRFs are not available ({why}); the "
+                "analytic Stokes full space with the first soil layer is used instead (no tunnel, no "
+                "free surface, no layering). Run with --soil fem to compute the FEM FRFs, or --soil "
+                "stokes to choose the analytic soil")
+        logger.warning("%s", note)
+        notes.append(note)
     lo, hi, step = args.frequency_min_hz, args.frequency_max_hz, args.frequency_step_hz
-    if not (0 < lo <= hi and step > 0):
-        parser.error(f"--frequency-min-hz/--frequency-max-hz/--frequency-step-hz must satisfy "
-                     f"0 < min <= max and step > 0, got {lo}, {hi}, {step} Hz")
     frequency = np.arange(lo, hi + step / 2, step)
 
     def stokes(s: dict) -> SoilFRF:
@@ -249,7 +273,64 @@ def _soil_provider(args: argparse.Namespace, parser: argparse.ArgumentParser, si
                                     frequency, distance_step_m=args.distance_step_m,
                                     progress=progress)
 
-    return stokes, "analytic Stokes full space (first soil layer)", True
+    return stokes, "analytic Stokes full space (first soil layer)", True, frequency, notes
+
+
+def _check_arguments(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """Refuse bad options before any file is read or any work starts (``parser.error``)."""
+    import math
+
+    def positive(option: str, value, unit: str) -> None:
+        if value is not None and not (math.isfinite(value) and value > 0):
+            parser.error(f"{option} must be a finite number > 0 {unit}, got {value}")
+
+    for option, unit in (("--duration-s", "s"), ("--memory-limit-gb", "GB"), ("--measured-scale", "m/s per unit"),
+                         ("--view-3d-hz", "Hz"), ("--distance-step-m", "m"), ("--frequency-min-hz", "Hz"),
+                         ("--frequency-max-hz", "Hz"), ("--frequency-step-hz", "Hz")):
+        positive(option, getattr(args, option[2:].replace("-", "_")), unit)
+    if not args.frequency_min_hz <= args.frequency_max_hz:
+        parser.error(f"--frequency-min-hz ({args.frequency_min_hz} Hz) must not exceed --frequency-max-hz "
+                     f"({args.frequency_max_hz} Hz)")
+    if args.workers is not None and args.workers < 0:
+        parser.error(f"--workers must be >= 0 (0: the sweep's values one after another, without Dask), "
+                     f"got {args.workers}")
+    if (args.workers is not None or args.scheduler is not None) and args.sweep is None:
+        parser.error("--workers and --scheduler apply to --sweep only (a single prediction runs in this "
+                     "process); add --sweep or drop them")
+    if args.measured_channel is not None and args.measured_channel < 0:
+        parser.error(f"--measured-channel must be >= 0 (0 is the first channel), got {args.measured_channel}")
+    wav = args.measured is not None and args.measured.suffix.lower() == ".wav"
+    if (args.measured_scale is not None or args.measured_channel is not None) and not wav:
+        parser.error("--measured-scale and --measured-channel apply to a WAV record (--measured FILE.wav) only")
+    if args.frf is not None and (args.recompute_frf or args.soil != "auto"):
+        parser.error("--frf excludes --soil and --recompute-frf")
+    analytic = args.frf is None and not args.recompute_frf and args.soil != "fem"
+    changed = [f"--{name.replace('_', '-')}" for name in ("frequency_min_hz", "frequency_max_hz",
+                                                          "frequency_step_hz", "distance_step_m")
+               if getattr(args, name) != parser.get_default(name)]
+    if changed and not analytic:
+        parser.error(f"{', '.join(changed)} set the analytic soil only; the FEM or --frf soil has its own "
+                     "frequencies (the site's [fem] section, or the file)")
+
+
+def _check_synthesis(sites: list[dict], frequency_hz: np.ndarray, args: argparse.Namespace) -> None:
+    """The sample rate and the record duration against the soil's frequencies, before any work
+    (`coupling.timehistory.synthesise_passage` would refuse them after the soil work)."""
+    f_lo, f_hi = float(np.min(frequency_hz)), float(np.max(frequency_hz))
+    for site in sites:
+        rate = CouplingSite.from_site(site, base_dir=args.site.parent).prediction.sample_rate_hz
+        if rate <= 2 * f_hi:
+            raise ValueError(f"[prediction] sample_rate_hz = {rate:g} Hz must exceed twice the highest soil "
+                             f"frequency ({f_hi:g} Hz), i.e. be > {2 * f_hi:g} Hz: raise it (e.g. 1024 Hz), or "
+                             "give soil FRFs that stop lower")
+        if args.duration_s is not None:
+            if args.duration_s * rate < 2:
+                raise ValueError(f"--duration-s {args.duration_s:g} s holds fewer than 2 samples at "
+                                 f"{rate:g} Hz: give at least {2 / rate:g} s")
+            if np.floor(f_hi * args.duration_s) < np.ceil(f_lo * args.duration_s):
+                raise ValueError(f"--duration-s {args.duration_s:g} s has no harmonic (k / {args.duration_s:g} s) "
+                                 f"between {f_lo:g} and {f_hi:g} Hz: give a longer record, at least "
+                                 f"{1 / f_hi:g} s")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -288,23 +369,28 @@ def _check_sites(args: argparse.Namespace, sites: list[dict]) -> None:
     limit = None if args.memory_limit_gb is None else 1e9 * args.memory_limit_gb
     for site in sites:
         check_site(site, base_dir=args.site.parent, source=str(args.site), strict=args.strict,
-                   fem=runs_fem and (args.recompute_frf or _cached_fem_frf(site) is None),
+                   fem=runs_fem and (args.recompute_frf or _cached_fem_frf(site)[0] is None),
                    frf_max_distance_m=frf_reach, memory_limit_bytes=limit)
 
 
 def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    _check_arguments(args, parser)
     site = load_site(args.site)
     study = None
     if args.sweep is not None:  # parse first: a bad sweep fails before any computation
         study = sweep.parse_sweep(args.sweep, site, optional_keys=prediction.optional_site_keys())
-    _check_sites(args, [site] if study is None else [sweep.apply(site, study.key, v) for v in study.values])
+    sites = [site] if study is None else [sweep.apply(site, study.key, v) for v in study.values]
+    _check_sites(args, sites)
     coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
     out = _out_folder(args, coupling.name)
     record = None
     if args.measured is not None:
         record = measured_records.read_record(args.measured, scale_m_s_per_unit=args.measured_scale,
                                               channel=args.measured_channel)
-    soil_for, soil_label, recomputable = _soil_provider(args, parser, site)
+    for message in defaulted_sections(site):  # shown under --quiet too, and listed in the report
+        logger.warning("%s: %s", args.site, message)
+    soil_for, soil_label, recomputable, planned_hz, notes = _soil_provider(args, site)
+    _check_synthesis(sites, planned_hz, args)
     logger.info("soil: %s", soil_label)
     soil = soil_for(site)
     if args.save_soil is not None:
@@ -335,7 +421,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                        hooks=[*FIGURE_HOOKS, *([view_3d_hook(site, args.view_3d_hz)]
                                                                 if args.view_3d_hz is not None else [])],
                                        progress=progress,
-                                       soil_csv=soil.attrs.get("model") == "stokes" and args.frf is None)
+                                       soil_csv=soil.attrs.get("model") == "stokes" and args.frf is None,
+                                       notes=notes)
     for name in result.receivers:
         m = result.metrics[name]
         logger.info("%s: PPV %.4g mm/s, max running RMS %.4g mm/s (slow) %.4g mm/s (fast), %.1f VdB",

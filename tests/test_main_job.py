@@ -209,6 +209,6 @@ def test_auto_soil_uses_a_shipped_fem_dataset_only_when_its_hash_matches(tmp_pat
             shipped = dataclasses.replace(soil, attrs={**soil.attrs, "model": "fem2.5d",
                                                        "site_hash": key})
             shipped.to_netcdf(folder / "soil_frf.nc")
-            assert predict_site._cached_fem_frf(site) == expected
+            assert predict_site._cached_fem_frf(site)[0] == expected
     finally:
         shutil.rmtree(folder, ignore_errors=True)

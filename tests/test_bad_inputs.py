@@ -1,0 +1,136 @@
+"""The bad-input table (issue 17): every input a hostile but fair user may bring, the expected
+outcome and the message. Each row is refused before any work and before any output folder is
+made, with a message naming the file or option, the value and the fix -- never a traceback.
+
+The table grows with every input found: add a row to `CASES` (or to a table below it).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+TURIN = (REPO / "sites" / "turin.toml").read_text()
+
+
+def _script(name: str):
+    """Import ``scripts/<name>.py`` as a module (its ``main(argv)`` runs in this process)."""
+    spec = importlib.util.spec_from_file_location(f"_script_{name}", REPO / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(REPO / "scripts"))
+    return module
+
+
+def _without(text: str, *headers: str) -> str:
+    """The site file without the sections whose header line starts with one of ``headers``."""
+    out, skip = [], False
+    for line in text.splitlines():
+        if line.startswith("["):
+            skip = line.startswith(headers)
+        if not skip:
+            out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def _replace(text: str, key: str, value: str) -> str:
+    lines = [f"{key} = {value}" if line.split("=")[0].strip() == key else line for line in text.splitlines()]
+    assert lines != text.splitlines(), key
+    return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad input: the script and its options (``{site}`` is the site file written from
+    ``site`` as text or bytes), and the words the one-line refusal must contain."""
+
+    name: str
+    argv: tuple[str, ...]
+    message: tuple[str, ...]
+    site: str | bytes | None = None
+    script: str = "predict_site"
+    files: dict = field(default_factory=dict)
+
+
+CASES = [
+    # site files
+    Case("empty site file", ("--site", "{site}"), ("{site}", "holds no settings", "[tunnel]"), site=""),
+    Case("comments only", ("--site", "{site}"), ("{site}", "holds no settings"), site="# nothing\n"),
+    Case("binary site file", ("--site", "{site}"), ("{site}", "not a text (UTF-8) TOML file"),
+         site=bytes(range(256))),
+    Case("TOML syntax error", ("--site", "{site}"), ("{site}", "not a valid TOML", "line 1"),
+         site="[tunnel\ninner_radius_m = 3\n"),
+    Case("missing site file", ("--site", "{tmp}/nope.toml"), ("nope.toml", "does not exist")),
+    Case("site file is a folder", ("--site", "{tmp}"), ("is a folder",)),
+    Case("no [tunnel]", ("--site", "{site}"), ("[tunnel] is missing", "inner_radius_m"),
+         site=_without(TURIN, "[tunnel]")),
+    Case("sample rate below Nyquist", ("--site", "{site}"),
+         ("sample_rate_hz = 500 Hz", "> 600 Hz"), site=_replace(TURIN, "sample_rate_hz", "500.0")),
+    # options
+    Case("negative workers", ("--workers", "-1", "--sweep", "roughness.sncf_a=1e-6,2e-6"),
+         ("--workers must be >= 0", "-1")),
+    Case("workers without a sweep", ("--workers", "2"), ("--sweep only",)),
+    Case("negative duration", ("--duration-s", "-3"), ("--duration-s", "> 0 s", "-3")),
+    Case("duration of one sample", ("--duration-s", "0.001"), ("fewer than 2 samples", "1024 Hz")),
+    Case("negative memory limit", ("--soil", "fem", "--memory-limit-gb", "-1"),
+         ("--memory-limit-gb", "> 0 GB", "-1")),
+    Case("NaN memory limit", ("--memory-limit-gb", "nan"), ("--memory-limit-gb", "finite")),
+    Case("--frf with --soil", ("--frf", "{tmp}/x.csv", "--soil", "fem"), ("--frf excludes --soil",)),
+    Case("WAV scale for a CSV record", ("--measured", "{tmp}/r.csv", "--measured-scale", "2"),
+         ("apply to a WAV record",)),
+    Case("analytic grid for the FEM soil", ("--soil", "fem", "--frequency-max-hz", "100"),
+         ("set the analytic soil only",)),
+    Case("min above max frequency", ("--soil", "stokes", "--frequency-min-hz", "50", "--frequency-max-hz", "10"),
+         ("must not exceed",)),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_bad_input_is_refused_before_any_work(case: Case, tmp_path, capsys):
+    site = tmp_path / "site.toml"
+    if isinstance(case.site, bytes):
+        site.write_bytes(case.site)
+    elif case.site is not None:
+        site.write_text(case.site)
+    out = tmp_path / "out"
+    fill = {"site": str(site), "tmp": str(tmp_path)}
+    argv = [a.format(**fill) for a in case.argv] + ["--out", str(out), "--quiet"]
+    main = _script(case.script).main
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code not in (0, None)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1] if err.strip() else str(exit_info.value.code)
+    for word in case.message:
+        assert word.format(**fill) in err, (word, err)
+    assert not out.exists(), "a refused input must leave no output folder"
+    assert last
+
+
+def test_missing_sections_and_a_soil_fall_back_are_loud_and_reported(tmp_path, caplog):
+    """No [vehicle] and no [[receivers]]: Table 1 and the invert line are used, each said as a
+    warning (kept under --quiet) and in the report; the FEM FRFs of the shipped dataset do not
+    match this site, so the analytic fall-back is a warning and a report note too."""
+    site = tmp_path / "site.toml"
+    site.write_text(_without(TURIN, "[vehicle]", "[[receivers]]"))
+    out = tmp_path / "out"
+    main = _script("predict_site").main
+    with caplog.at_level("WARNING"):
+        code = main(["--site", str(site), "--out", str(out), "--quiet", "--no-figures",
+                     "--frequency-min-hz", "20", "--frequency-max-hz", "60", "--frequency-step-hz", "20"])
+    assert code == 0
+    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    report = (out / "report.md").read_text()
+    for words in (("[vehicle] is missing", "Table 1"), ("[[receivers]] is missing", "invert"),
+                  ("soil model fall-back", "Stokes", "--soil fem")):
+        assert any(all(w in m for w in words) for m in warned), (words, warned)
+        assert any(all(w in line for w in words) for line in report.splitlines()), words
