@@ -22,7 +22,7 @@ from .roughness import Roughness, SNCFRoughness, roughness_from_site
 from .vehicle import Train
 
 __all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site", "SiteDefaultWarning",
-           "defaulted_sections"]
+           "defaulted_sections", "load_site_or_exit"]
 
 
 class SiteDefaultWarning(UserWarning):
@@ -85,6 +85,15 @@ def defaulted_sections(site: Mapping) -> list[str]:
     """
     return [f"site section {_header(name)} is missing: {what}; add {_header(name)} to the site file to choose"
             for name, what in _DEFAULTS.items() if name not in site]
+
+
+def load_site_or_exit(path: str | Path, program: str) -> dict:
+    """`load_site` for a script: a file that is no site ends the script with one line naming the
+    file and the fix (``SystemExit``, rc 1), never a traceback."""
+    try:
+        return load_site(path)
+    except ValueError as error:
+        raise SystemExit(f"{program}: {error}") from None
 
 
 @dataclass(frozen=True)

@@ -32,9 +32,10 @@ import csv
 import json
 import sys
 import time
-import tomllib
 import warnings
 from pathlib import Path
+
+from coupling.site import load_site_or_exit
 
 import numpy as np
 
@@ -78,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     from fem.site_check import check_site
     from fem.sweep import compute_soil_frf
 
-    site = bench_site(tomllib.loads(args.site.read_text()), reduced=args.reduced, f_max_hz=args.f_max_hz,
+    site = bench_site(load_site_or_exit(args.site, "bench_dask.py"), reduced=args.reduced, f_max_hz=args.f_max_hz,
                       step_hz=args.frequency_step_hz)
     with warnings.catch_warnings():  # the short reduced model: its FRF reach is not the question here
         warnings.simplefilter("ignore", SoilRangeWarning)

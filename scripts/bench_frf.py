@@ -55,8 +55,9 @@ import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
+
+from coupling.site import load_site_or_exit
 
 import numpy as np
 
@@ -506,7 +507,7 @@ def check_args(parser: argparse.ArgumentParser, args: argparse.Namespace) -> arg
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    site = tomllib.loads(args.site.read_text())
+    site = load_site_or_exit(args.site, "bench_frf.py")
     if args.worker:
         return _worker_main(args, site)
     args = check_args(parser, args)

@@ -31,8 +31,9 @@ import json
 import logging
 import sys
 import time
-import tomllib
 from pathlib import Path
+
+from coupling.site import load_site_or_exit
 
 import numpy as np
 
@@ -113,8 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
 
-    with open(args.site, "rb") as handle:
-        site = tomllib.load(handle)
+    site = load_site_or_exit(args.site, "cross_check_3d.py")
     site3 = copy.deepcopy(site)
     site3.setdefault("fem", {}).update(model="fem3d", damping="hysteretic")
     for section, key, value in args.settings:

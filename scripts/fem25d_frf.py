@@ -187,10 +187,15 @@ def main(argv=None) -> int:
         os.environ[variable] = str(args.threads)
 
     import time
-    import tomllib
 
-    with open(args.site, "rb") as handle:
-        site = tomllib.load(handle)
+    from coupling.site import load_site_or_exit
+    from fem.site_check import check_site
+
+    site = load_site_or_exit(args.site, "fem25d_frf.py")
+    try:  # the site check of every script: nu = 0.5 or a receiver in the bore never reach the solver
+        check_site(site, base_dir=args.site.parent, source=str(args.site))
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
     if args.out is None:
         args.out = Path("results") / str(site.get("name", args.site.stem)) / ("stokes25d" if args.stokes else "fem25d")
     frequency = _frequencies(args, site)

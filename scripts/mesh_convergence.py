@@ -40,9 +40,10 @@ import math
 import resource
 import sys
 import time
-import tomllib
 from dataclasses import replace
 from pathlib import Path
+
+from coupling.site import load_site_or_exit
 
 import numpy as np
 
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
 
     from fem.soil_model import soil_model
 
-    site = tomllib.loads(args.site.read_text())
+    site = load_site_or_exit(args.site, "mesh_convergence.py")
     try:
         model = args.model or soil_model(site)
     except (ValueError, TypeError) as err:

@@ -29,8 +29,9 @@ import argparse
 import csv
 import logging
 import sys
-import tomllib
 from pathlib import Path
+
+from coupling.site import load_site_or_exit
 
 import mesh
 
@@ -163,7 +164,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    site = tomllib.loads(args.site.read_text())
+    site = load_site_or_exit(args.site, "soil_frf.py")
     name = site.get("name", args.site.stem)
     if args.mesh_only:
         try:

@@ -92,6 +92,26 @@ CASES = [
          ("must not exceed",)),
 ]
 
+NU_HALF = _replace(TURIN, "poisson_ratio", "0.5")
+IN_BORE = _replace(TURIN, "y_m", "-1.0")  # 1 m below the axis: inside the 3.4 m bore
+for script in ("soil_frf", "fem25d_frf", "mesh_convergence"):  # every script loads a site the same way
+    CASES += [
+        Case(f"{script}: binary site file", ("--site", "{site}"), ("{site}", "not a text (UTF-8)"),
+             site=bytes(range(256)), script=script),
+        Case(f"{script}: TOML syntax error", ("--site", "{site}"), ("{site}", "not a valid TOML"),
+             site="x = = 1\n", script=script),
+        Case(f"{script}: missing site file", ("--site", "{tmp}/nope.toml"), ("does not exist",), script=script),
+        Case(f"{script}: empty site file", ("--site", "{site}"), ("holds no settings",), site="", script=script),
+    ]
+CASES += [
+    Case("fem25d_frf: Poisson's ratio 0.5", ("--site", "{site}", "--workers", "0"),
+         ("poisson_ratio = 0.5",), site=NU_HALF, script="fem25d_frf"),
+    Case("fem25d_frf: receiver inside the bore", ("--site", "{site}", "--workers", "0"),
+         ("inside the tunnel bore",), site=IN_BORE, script="fem25d_frf"),
+]
+#: Options that silence each script's progress output.
+QUIET = {"predict_site": ["--quiet"], "soil_frf": [], "fem25d_frf": ["--no-progress"], "mesh_convergence": []}
+
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_bad_input_is_refused_before_any_work(case: Case, tmp_path, capsys):
@@ -102,18 +122,17 @@ def test_bad_input_is_refused_before_any_work(case: Case, tmp_path, capsys):
         site.write_text(case.site)
     out = tmp_path / "out"
     fill = {"site": str(site), "tmp": str(tmp_path)}
-    argv = [a.format(**fill) for a in case.argv] + ["--out", str(out), "--quiet"]
+    argv = [a.format(**fill) for a in case.argv] + ["--out", str(out)] + QUIET[case.script]
     main = _script(case.script).main
     with pytest.raises(SystemExit) as exit_info:
         main(argv)
     assert exit_info.value.code not in (0, None)
-    err = capsys.readouterr().err
+    code = exit_info.value.code
+    err = capsys.readouterr().err + (code if isinstance(code, str) else "")
     assert "Traceback" not in err
-    last = err.strip().splitlines()[-1] if err.strip() else str(exit_info.value.code)
     for word in case.message:
         assert word.format(**fill) in err, (word, err)
     assert not out.exists(), "a refused input must leave no output folder"
-    assert last
 
 
 def test_missing_sections_and_a_soil_fall_back_are_loud_and_reported(tmp_path, caplog):
