@@ -188,3 +188,66 @@ def write_csv(path, time_s, velocity_m_s) -> None:
     """Write a record in the format `read_csv` reads."""
     np.savetxt(path, np.column_stack([time_s, velocity_m_s]), delimiter=",",
                header=",".join(CSV_HEADER), comments="", fmt="%.9g")
+
+
+#: Peak particle velocity a metro passage can plausibly give at a tunnel wall, m/s: Turin's
+#: prediction is about 0.01 mm/s, field records near tunnels span about 0.001 to 10 mm/s. A
+#: peak outside this range gets a warning naming the likely unit (a record in mm/s labelled
+#: m/s is a thousand times too large).
+PLAUSIBLE_PPV_M_S = (1e-7, 0.05)
+
+
+#: Ratio of a record's PPV to the predicted PPV beyond which a warning names the likely unit: a
+#: prediction is expected within a factor of a few of the measurement (the paper's Fig. 4), a
+#: unit mistake is a factor of 1000.
+PLAUSIBLE_PPV_RATIO = 30.0
+
+
+def record_plausibility(record: VelocityRecord, *, prediction_range_hz: tuple[float, float] | None = None,
+                        predicted_ppv_m_s: float | None = None) -> list[str]:
+    """Warnings about a measured record before it is compared with a prediction.
+
+    * its peak velocity against `PLAUSIBLE_PPV_M_S`, naming the unit that would bring it in
+      range (mm/s, um/s);
+    * its peak against the predicted one ``predicted_ppv_m_s``: beyond `PLAUSIBLE_PPV_RATIO`
+      either way, a warning naming the unit that would bring the two together;
+    * its bandwidth (Nyquist frequency, ``sample_rate_hz / 2``) against the prediction's
+      frequency range ``prediction_range_hz``: a record sampled at 64 Hz holds nothing above
+      32 Hz, so its levels are compared in the band both cover only.
+
+    Returns
+    -------
+    list of str
+        The warnings (the record may still be right: they are not errors).
+    """
+    notes = []
+    peak = float(np.max(np.abs(record.velocity_m_s)))
+    low, high = PLAUSIBLE_PPV_M_S
+    if not low <= peak <= high:
+        unit = next((f"{name} (multiply by {factor:g} to get m/s)" for name, factor in
+                     (("mm/s", 1e-3), ("um/s", 1e-6), ("m/s x 1000", 1e3)) if low <= peak * factor <= high), None)
+        notes.append(f"measured record {record.source}: peak velocity {peak:.3g} m/s, outside the {low:g}.."
+                     f"{high:g} m/s a metro passage gives near a tunnel" +
+                     (f": is it in {unit}?" if unit else ": check the unit (m/s) and the scale"))
+    elif predicted_ppv_m_s is not None and predicted_ppv_m_s > 0:
+        ratio = peak / predicted_ppv_m_s
+        if not 1 / PLAUSIBLE_PPV_RATIO <= ratio <= PLAUSIBLE_PPV_RATIO:
+            unit = next((f"{name} (multiply by {factor:g} to get m/s)" for name, factor in
+                         (("mm/s", 1e-3), ("um/s", 1e-6), ("m/s x 1000", 1e3))
+                         if 1 / PLAUSIBLE_PPV_RATIO <= ratio * factor <= PLAUSIBLE_PPV_RATIO), None)
+            notes.append(f"measured record {record.source}: peak velocity {peak:.3g} m/s is {ratio:.3g} times "
+                         f"the predicted {predicted_ppv_m_s:.3g} m/s" +
+                         (f": is it in {unit}?" if unit else ": check the unit (m/s), the scale and the site"))
+    nyquist = 0.5 * record.sample_rate_hz
+    if prediction_range_hz is not None and nyquist < prediction_range_hz[1]:
+        notes.append(f"measured record {record.source}: sampled at {record.sample_rate_hz:g} Hz, it holds "
+                     f"frequencies up to {nyquist:g} Hz only, while the prediction runs to "
+                     f"{prediction_range_hz[1]:g} Hz: its band levels are compared from "
+                     f"{prediction_range_hz[0]:g} to {nyquist:g} Hz only (bands above are marked incomplete); "
+                     "its PPV and RMS miss the prediction's content above that")
+    return notes
+
+
+def comparison_range_hz(record: VelocityRecord, prediction_range_hz: tuple[float, float]) -> tuple[float, float]:
+    """The frequency band a record and a prediction both cover, Hz."""
+    return (float(prediction_range_hz[0]), float(min(prediction_range_hz[1], 0.5 * record.sample_rate_hz)))

@@ -33,7 +33,7 @@ from . import metrics as _metrics
 from ._atomic import atomic_path, staged_folder, write_bytes, write_manifest
 from . import timehistory
 from .coupled import CoupledResult, solve_coupled
-from .measured import VelocityRecord
+from .measured import VelocityRecord, comparison_range_hz, record_plausibility
 from .psd import force_psd, velocity_psd
 from .rail import Pads, Rail
 from .roughness import Roughness
@@ -112,6 +112,50 @@ def optional_site_keys() -> tuple[str, ...]:
     keys += [f"roughness.{k}" for k in ("model", "sncf_a", "sncf_b_rad_m", "fra_class",
                                          "table_file")]
     return tuple(keys)
+
+
+#: Multiply-adds per second of the passage synthesis, measured on the Turin run (12,186 samples
+#: x 3,558 harmonics + 2,380 observer offsets x 300 frequencies x 40 pads in 9.4 s, one receiver,
+#: on the project's shared two-core machine): a cautious rate for `passage_cost`.
+PASSAGE_PRODUCTS_PER_S = 7.6e6
+
+
+@dataclass(frozen=True)
+class PassageCost:
+    """Estimated size and cost of the passage synthesis at one receiver (`passage_cost`)."""
+
+    duration_s: float
+    samples: int
+    harmonics: int
+    offsets: int
+    seconds: float
+    memory_bytes: float
+
+
+def passage_cost(coupling: CouplingSite, max_distance_m: float, frequency_hz, *,
+                 duration_s: float | None = None, position_step_m: float = 0.05) -> PassageCost:
+    """Estimate the passage synthesis before it runs, from the quantities that set its cost.
+
+    The record spans the train's pads plus ``max_distance_m`` on either side
+    (`coupling.timehistory.passage_window`), so its samples and its harmonics (``1 / T_record``
+    apart) both grow with the distance range: the composition costs ``samples x harmonics``,
+    the response spectra ``offsets x frequencies x pads`` multiply-adds, at
+    `PASSAGE_PRODUCTS_PER_S`; the spectra table holds ``offsets x frequencies`` complex values
+    (counted three times for the temporaries). A distance column in millimetres makes both
+    grow a million-fold: this is what refuses it before the work.
+    """
+    f = np.asarray(frequency_hz, dtype=float)
+    pads = coupling.pads.positions_m
+    speed = coupling.operation.speed_m_s
+    rate = coupling.prediction.sample_rate_hz
+    span = float(pads.max() - pads.min()) + 2 * float(max_distance_m)
+    duration = span / speed if duration_s is None else float(duration_s)
+    samples = int(round(duration * rate))
+    harmonics = int(max(1, duration * (f.max() - f.min())))
+    offsets = int(np.ceil((span + speed * duration) / position_step_m)) + 1
+    products = samples * harmonics + offsets * f.size * pads.size
+    return PassageCost(duration, samples, harmonics, offsets, products / PASSAGE_PRODUCTS_PER_S,
+                       3 * 16.0 * offsets * f.size)
 
 
 def _receptance(soil: SoilFRF, receiver: str) -> Callable:
@@ -587,14 +631,19 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
                          duration_s=duration_s, position_step_m=position_step_m,
                          progress=progress)
     extra = [*notes, *defaulted_sections(site)]
-    if extra:
-        prediction = dataclasses.replace(prediction, warnings=tuple(dict.fromkeys([*extra, *prediction.warnings])))
     pair = None
     if measured is not None:
         if not isinstance(measured, VelocityRecord):
             raise TypeError(f"measured must be a VelocityRecord, got {type(measured).__name__}")
-        pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s,
-                                                     measured.sample_rate_hz))
+        band = (float(prediction.frequency_hz[0]), float(prediction.frequency_hz[-1]))
+        ppv = max(m.ppv_m_s for m in prediction.metrics.values())
+        for note in record_plausibility(measured, prediction_range_hz=band, predicted_ppv_m_s=ppv):
+            logger.warning("%s", note)
+            extra.append(note)
+        pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s, measured.sample_rate_hz,
+                                                     content_range_hz=comparison_range_hz(measured, band)))
+    if extra:
+        prediction = dataclasses.replace(prediction, warnings=tuple(dict.fromkeys([*extra, *prediction.warnings])))
     with staged_folder(out_dir) as out:  # published as a whole, or not at all
         if soil_csv:
             soil.to_csv(out / "soil_frf.csv")

@@ -472,3 +472,110 @@ def _abbreviate(values: np.ndarray) -> str:
     if values.size <= 6:
         return np.array2string(values, separator=", ")
     return f"[{values[0]}, {values[1]}, ..., {values[-1]}] ({values.size} values)"
+
+
+# --------------------------------------------------------------------------- plausibility
+
+#: Driving-point receptance of a tunnel invert that any soil or rock gives, m/N (largest over
+#: frequency). Turin's 2.5D FEM invert: 3e-10 to 6e-10 m/N; the static point receptance of a
+#: full space, 1 / (4 pi G a) over a 0.1 m footprint, spans 1e-10 m/N (rock, Vs = 2000 m/s) to
+#: 4e-8 m/N (soft clay, Vs = 100 m/s). Outside PLAUSIBLE_WARN_M_PER_N a value is a warning,
+#: outside PLAUSIBLE_REFUSE_M_PER_N an error naming the likely unit.
+PLAUSIBLE_WARN_M_PER_N = (1e-12, 1e-7)
+PLAUSIBLE_REFUSE_M_PER_N = (1e-14, 1e-6)
+#: Largest distance of a soil FRF dataset accepted, m: the response of a pad hundreds of metres
+#: away is nil, and the passage (and its cost) grows with the distance range. A larger value is
+#: refused as a likely millimetre column.
+MAX_DISTANCE_M = 1000.0
+_UNITS = (("mm/N", 1e-3), ("um/N", 1e-6), ("nm/N", 1e-9), ("m/kN", 1e3), ("m/MN", 1e6))
+
+
+#: Ratio of a tunnel invert's driving-point receptance to that of the analytic full space of
+#: the site's first soil layer (same footprint): Turin's 2.5D FEM is 0.16-0.32 of it (the lining
+#: stiffens the invert). Outside PLAUSIBLE_RATIO_WARN a warning; outside PLAUSIBLE_RATIO_REFUSE
+#: an error naming the likely unit (mm/N gives about 240 for Turin, m/kN 2.4e-4).
+PLAUSIBLE_RATIO_WARN = (1 / 30, 5.0)
+PLAUSIBLE_RATIO_REFUSE = (1 / 300, 30.0)
+
+
+def plausibility(soil: SoilFRF, *, source: str = "the soil FRF dataset",
+                 reference_m_per_n=None) -> list[str]:
+    """Check what physics allows of a user's soil FRFs; return warnings, raise on the implausible.
+
+    * Passivity of the driving point: under ``exp(+i omega t)`` (docs/interfaces.md) the power
+      a unit force puts in, ``0.5 Re(i omega H)``, is ``>= 0``, i.e. ``Im H(f, d = 0) <= 0``. A
+      positive imaginary part at most frequencies is the other time convention (conjugate the
+      FRF) or an active system: refused. At a few frequencies (noise in a measured FRF): a warning.
+    * Magnitude of the driving point against `PLAUSIBLE_WARN_M_PER_N` and
+      `PLAUSIBLE_REFUSE_M_PER_N`: a refusal names the unit that would bring it in range
+      (mm/N, nm/N, ...).
+    * With ``reference_m_per_n`` (the driving point of the analytic full space of the site's
+      soil at the dataset's frequencies): the median ratio against `PLAUSIBLE_RATIO_WARN` and
+      `PLAUSIBLE_RATIO_REFUSE`, which tells a unit mistake from a soft or stiff site.
+    * Distances up to `MAX_DISTANCE_M`, else refused (a millimetre column).
+
+    Parameters
+    ----------
+    soil : SoilFRF
+    source : str
+        Name of the file, for the messages.
+    reference_m_per_n : array_like, shape (nf,), optional
+        A reference driving-point receptance at ``soil.frequency_hz``, m/N.
+
+    Returns
+    -------
+    list of str
+        Warnings (the value may be legitimate).
+
+    Raises
+    ------
+    ValueError
+        An FRF no passive tunnel in soil can have, naming the value, the range and the fix.
+    """
+    notes: list[str] = []
+    if soil.max_distance_m > MAX_DISTANCE_M:
+        raise ValueError(f"{source}: distances reach {soil.max_distance_m:g} m, beyond the {MAX_DISTANCE_M:g} m "
+                         f"a soil FRF may span (the response of a pad that far is nil and the passage would "
+                         f"run for hours): is the distance column in mm? Give distance_m in metres "
+                         f"(divide by 1000: {soil.max_distance_m / 1e3:g} m)")
+    zero = int(np.argmin(np.abs(soil.distance_m)))
+    driving = soil.invert_m_per_n[:, zero]
+    peak = float(np.max(np.abs(driving)))
+    low, high = PLAUSIBLE_REFUSE_M_PER_N
+    if peak > 0 and not low <= peak <= high:
+        unit = next((f"{name} (multiply by {factor:g} to get m/N)" for name, factor in _UNITS
+                     if PLAUSIBLE_WARN_M_PER_N[0] <= peak * factor <= PLAUSIBLE_WARN_M_PER_N[1]), None)
+        raise ValueError(f"{source}: the driving-point receptance (d = {soil.distance_m[zero]:g} m) reaches "
+                         f"{peak:.3g} m/N, outside the {low:g}..{high:g} m/N a tunnel invert on any soil or rock "
+                         "has" + (f": is it in {unit}?" if unit else ": check the unit (m/N)"))
+    if peak > 0 and not PLAUSIBLE_WARN_M_PER_N[0] <= peak <= PLAUSIBLE_WARN_M_PER_N[1]:
+        notes.append(f"{source}: the driving-point receptance reaches {peak:.3g} m/N, outside the usual "
+                     f"{PLAUSIBLE_WARN_M_PER_N[0]:g}..{PLAUSIBLE_WARN_M_PER_N[1]:g} m/N of a tunnel invert: "
+                     "check the unit (m/N) if the soil is not exceptional")
+    if reference_m_per_n is not None and peak > 0:
+        reference = np.abs(np.asarray(reference_m_per_n))
+        ratio = float(np.median(np.abs(driving) / reference))
+        low, high = PLAUSIBLE_RATIO_REFUSE
+        what = (f"{source}: the driving-point receptance is {ratio:.3g} times that of the analytic full "
+                f"space of the site's soil (median over frequency; a lined tunnel gives about 0.1-1)")
+        if not low <= ratio <= high:
+            unit = next((f"{name} (multiply by {factor:g} to get m/N)" for name, factor in _UNITS
+                         if PLAUSIBLE_RATIO_WARN[0] <= ratio * factor <= PLAUSIBLE_RATIO_WARN[1]), None)
+            raise ValueError(what + (f": is it in {unit}?" if unit else ": check the unit (m/N) and the soil "
+                                     "of the site file"))
+        if not PLAUSIBLE_RATIO_WARN[0] <= ratio <= PLAUSIBLE_RATIO_WARN[1]:
+            notes.append(what + ": check the unit (m/N) unless the site is exceptional")
+    tolerance = 1e-3 * np.abs(driving)
+    active = driving.imag > tolerance
+    if np.any(active):
+        listed = _abbreviate(soil.frequency_hz[active])
+        if active.mean() > 0.5:
+            raise ValueError(f"{source}: the driving-point receptance has a positive imaginary part at "
+                             f"{int(active.sum())} of {active.size} frequencies ({listed} Hz): under the "
+                             "exp(+i omega t) convention a passive soil has Im H <= 0 there. Is the FRF in "
+                             "the exp(-i omega t) convention? Then conjugate it (receptance_im -> "
+                             "-receptance_im); otherwise the system is active")
+        notes.append(f"{source}: the driving-point receptance is active (Im H > 0, power out of the soil) at "
+                     f"{int(active.sum())} of {active.size} frequencies ({listed} Hz): noise in a measured "
+                     "FRF, or check those frequencies")
+    return notes

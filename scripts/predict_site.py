@@ -35,6 +35,7 @@ Examples
 from __future__ import annotations
 
 import argparse
+import functools
 import logging
 import sys
 from pathlib import Path
@@ -46,6 +47,7 @@ from coupling import measured as measured_records
 from coupling import prediction, sweep
 from coupling._atomic import staged_folder
 from coupling.site import defaulted_sections
+from coupling.soil_frf import plausibility as soil_frf_plausibility
 from coupling.distributed import dask_client
 
 REPO = Path(__file__).resolve().parent.parent
@@ -176,6 +178,16 @@ def stokes_soil_for_site(site: dict, coupling: CouplingSite, frequency_hz: np.nd
     )
 
 
+def _reference_driving_point(site: dict, frequency_hz: np.ndarray, *, base_dir: Path) -> np.ndarray | None:
+    """The analytic full-space driving-point receptance of the site's first soil layer at
+    ``frequency_hz`` (m/N; a scale to check a user's FRF file against), or None without a soil."""
+    try:
+        return stokes_soil_for_site(site, CouplingSite.from_site(site, base_dir=base_dir), frequency_hz,
+                                    distance_step_m=1.0, progress=False).invert_m_per_n[:, 0]
+    except ValueError:
+        return None
+
+
 def _cached_fem_frf(site: dict) -> tuple[Path | None, str]:
     """``(path, why)``: the FEM FRFs of this site if already computed -- the FEM cache entry, or
     a dataset shipped as ``results/<site name>/soil_frf.nc`` whose ``site_hash`` matches the
@@ -218,6 +230,7 @@ def _fem_label(site: dict) -> str:
     return {"fem3d": "3D FEM", "fem2.5d": "2.5D FEM"}[soil_model(site)]
 
 
+@functools.lru_cache(maxsize=2)  # read once: the site check and the run both need it
 def _read_frf(path: Path) -> SoilFRF:
     if path.suffix.lower() == ".nc":
         return SoilFRF.from_netcdf(path)
@@ -225,13 +238,19 @@ def _read_frf(path: Path) -> SoilFRF:
 
 
 def _soil_provider(args: argparse.Namespace, site: dict):
-    """``(soil_for, label, recomputable, frequency_hz, notes)``: ``soil_for(site) -> SoilFRF``,
-    what it is, whether it follows a changed site (False for a fixed FRF file), the frequencies
-    it will have (known before any work) and warnings for the report. Nothing is computed here."""
+    """``(soil_for, label, recomputable, frequency_hz, notes, known)``: ``soil_for(site) ->
+    SoilFRF``, what it is, whether it follows a changed site (False for a fixed FRF file), the
+    frequencies it will have (known before any work), warnings for the report, and the dataset
+    itself when it is already at hand (a file, a cached FEM dataset). Nothing is computed here;
+    a user's FRF file is checked for plausibility (`coupling.soil_frf.plausibility`)."""
     progress = not args.quiet
     if args.frf is not None:
         soil = _read_frf(args.frf)
-        return (lambda _site: soil), f"file {args.frf}", False, soil.frequency_hz, []
+        notes = soil_frf_plausibility(soil, source=str(args.frf), reference_m_per_n=_reference_driving_point(
+            site, soil.frequency_hz, base_dir=args.site.parent))
+        for note in notes:
+            logger.warning("%s", note)
+        return (lambda _site: soil), f"file {args.frf}", False, soil.frequency_hz, notes, soil
     from fem.settings import FemSettings
 
     fem_frequency = FemSettings.from_site(site).frequencies_hz()
@@ -239,7 +258,7 @@ def _soil_provider(args: argparse.Namespace, site: dict):
         logger.info("soil: recomputing the FEM FRFs (--recompute-frf: the cache and any shipped dataset "
                     "are not read)")
         return ((lambda s: _fem_soil(s, recompute=True, progress=progress)), _fem_label(site), True,
-                fem_frequency, [])
+                fem_frequency, [], None)
     notes = []
     if args.soil in ("auto", "fem"):
         known, why = _cached_fem_frf(site)
@@ -253,11 +272,11 @@ def _soil_provider(args: argparse.Namespace, site: dict):
                                "their own grid; add --soil stokes to use them", ", ".join(ignored),
                                _fem_label(site), why)
             return (lambda s: soil if s is site else _fem_soil(s, recompute=False, progress=progress),
-                    f"{_fem_label(site)} ({why})", True, soil.frequency_hz, [])
+                    f"{_fem_label(site)} ({why})", True, soil.frequency_hz, [], soil)
         if args.soil == "fem":
             logger.warning("soil: computing the %s FRFs: %s", _fem_label(site), why)
             return ((lambda s: _fem_soil(s, recompute=False, progress=progress)), _fem_label(site), True,
-                    fem_frequency, [])
+                    fem_frequency, [], None)
         # --soil auto without FEM FRFs: a fall-back to another soil model, said loudly
         note = (f"soil model fall-back: the site's {_fem_label(site)} FRFs are not available ({why}); the "
                 "analytic Stokes full space with the first soil layer is used instead (no tunnel, no "
@@ -273,7 +292,7 @@ def _soil_provider(args: argparse.Namespace, site: dict):
                                     frequency, distance_step_m=args.distance_step_m,
                                     progress=progress)
 
-    return stokes, "analytic Stokes full space (first soil layer)", True, frequency, notes
+    return stokes, "analytic Stokes full space (first soil layer)", True, frequency, notes, None
 
 
 def _check_arguments(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
@@ -313,12 +332,37 @@ def _check_arguments(args: argparse.Namespace, parser: argparse.ArgumentParser) 
                      "frequencies (the site's [fem] section, or the file)")
 
 
-def _check_synthesis(sites: list[dict], frequency_hz: np.ndarray, args: argparse.Namespace) -> None:
-    """The sample rate and the record duration against the soil's frequencies, before any work
-    (`coupling.timehistory.synthesise_passage` would refuse them after the soil work)."""
+#: A passage estimated to take longer than this is refused (s), longer than `_PASSAGE_WARN_S` a
+#: warning: the Turin passage takes a few seconds.
+_PASSAGE_REFUSE_S, _PASSAGE_WARN_S = 3600.0, 120.0
+
+
+def _check_synthesis(sites: list[dict], frequency_hz: np.ndarray, args: argparse.Namespace,
+                     known: SoilFRF | None) -> None:
+    """The sample rate and the record duration against the soil's frequencies, and the cost of
+    the passage, before any work (`coupling.timehistory.synthesise_passage` would refuse the
+    first two after the soil work; a long distance range would run for hours)."""
     f_lo, f_hi = float(np.min(frequency_hz)), float(np.max(frequency_hz))
     for site in sites:
-        rate = CouplingSite.from_site(site, base_dir=args.site.parent).prediction.sample_rate_hz
+        coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
+        rate = coupling.prediction.sample_rate_hz
+        reach = None
+        if known is not None:
+            reach = known.max_distance_m
+        elif args.frf is None and not args.recompute_frf and args.soil != "fem":  # the analytic soil
+            reach = 2 * float(np.ptp(coupling.pads.positions_m))
+        if reach is not None:
+            cost = prediction.passage_cost(coupling, reach, frequency_hz, duration_s=args.duration_s)
+            receivers = max(1, len(coupling.receivers))
+            seconds, memory = receivers * cost.seconds, cost.memory_bytes
+            what = (f"the passage: {cost.duration_s:.4g} s record ({reach:g} m of soil FRF either side of the "
+                    f"train), {cost.samples:,} samples x {cost.harmonics:,} harmonics, {cost.offsets:,} observer "
+                    f"offsets: about {seconds:.3g} s and {memory / 1e9:.2g} GB")
+            if seconds > _PASSAGE_REFUSE_S or memory > _memory_limit(args):
+                raise ValueError(f"{what}, too much to run (more than {_PASSAGE_REFUSE_S:g} s or the memory "
+                                 "limit): shorten the soil FRF distances (are they in metres?) or give "
+                                 "--duration-s")
+            (logger.warning if seconds > _PASSAGE_WARN_S else logger.info)("estimate of %s", what)
         if rate <= 2 * f_hi:
             raise ValueError(f"[prediction] sample_rate_hz = {rate:g} Hz must exceed twice the highest soil "
                              f"frequency ({f_hi:g} Hz), i.e. be > {2 * f_hi:g} Hz: raise it (e.g. 1024 Hz), or "
@@ -358,6 +402,13 @@ def _out_folder(args: argparse.Namespace, name: str | None = None) -> Path:
     return REPO / "results" / name
 
 
+def _memory_limit(args: argparse.Namespace) -> float:
+    """The memory limit of this run, bytes: --memory-limit-gb, else `fem.memory.memory_limit_bytes`."""
+    from fem.memory import memory_limit_bytes
+
+    return memory_limit_bytes(None if args.memory_limit_gb is None else 1e9 * args.memory_limit_gb)
+
+
 def _check_sites(args: argparse.Namespace, sites: list[dict]) -> None:
     """`fem.site_check.check_site` on the site (and every variant of a sweep) before any work."""
     from fem.site_check import check_site
@@ -389,8 +440,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                               channel=args.measured_channel)
     for message in defaulted_sections(site):  # shown under --quiet too, and listed in the report
         logger.warning("%s: %s", args.site, message)
-    soil_for, soil_label, recomputable, planned_hz, notes = _soil_provider(args, site)
-    _check_synthesis(sites, planned_hz, args)
+    soil_for, soil_label, recomputable, planned_hz, notes, known = _soil_provider(args, site)
+    _check_synthesis(sites, planned_hz, args, known)
     logger.info("soil: %s", soil_label)
     soil = soil_for(site)
     if args.save_soil is not None:

@@ -12,6 +12,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -153,3 +154,66 @@ def test_missing_sections_and_a_soil_fall_back_are_loud_and_reported(tmp_path, c
                   ("soil model fall-back", "Stokes", "--soil fem")):
         assert any(all(w in m for w in words) for m in warned), (words, warned)
         assert any(all(w in line for w in words) for line in report.splitlines()), words
+
+
+# --------------------------------------------------------------------------- users' FRF files
+
+def _turin_frf(**change):
+    """The shipped Turin FRFs on every 30th frequency and the first 11 m, with ``change`` applied."""
+    import dataclasses
+
+    from coupling import SoilFRF
+
+    soil = SoilFRF.from_netcdf(REPO / "results" / "turin" / "soil_frf.nc")
+    soil = SoilFRF(frequency_hz=soil.frequency_hz[::30], distance_m=soil.distance_m[:111],
+                   invert_m_per_n=soil.invert_m_per_n[::30, :111])
+    return dataclasses.replace(soil, **{k: f(getattr(soil, k)) for k, f in change.items()})
+
+
+FRF_CASES = [  # name, change of the Turin FRFs, words of the refusal
+    ("FRF in mm/N", dict(invert_m_per_n=lambda h: 1e3 * h), ("times that of the analytic full space", "mm/N")),
+    ("FRF in nm/N", dict(invert_m_per_n=lambda h: 1e9 * h), ("m/N", "nm/N")),
+    ("FRF in m/kN", dict(invert_m_per_n=lambda h: 1e-3 * h), ("m/kN",)),
+    ("FRF of the other time convention", dict(invert_m_per_n=np.conj),
+     ("positive imaginary part", "exp(-i omega t)", "conjugate")),
+    ("distances in mm", dict(distance_m=lambda d: 1e3 * d), ("distances reach 11000 m", "in mm")),
+]
+
+
+@pytest.mark.parametrize("change,words", [c[1:] for c in FRF_CASES], ids=[c[0] for c in FRF_CASES])
+def test_implausible_frf_file_is_refused_naming_the_likely_mistake(change, words, tmp_path, capsys):
+    path = tmp_path / "frf.csv"
+    _turin_frf(**change).to_csv(path)
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exit_info:
+        _script("predict_site").main(["--frf", str(path), "--out", str(out), "--quiet"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    for word in words:
+        assert word in err, (word, err)
+    assert not out.exists()
+
+
+def test_the_shipped_frfs_are_plausible_and_a_few_active_frequencies_are_a_warning():
+    from coupling.soil_frf import plausibility
+
+    assert plausibility(_turin_frf()) == []
+    noisy = _turin_frf(invert_m_per_n=lambda h: np.where(np.arange(h.shape[0])[:, None] == 3, np.conj(h), h))
+    (note,) = plausibility(noisy)
+    assert "active" in note and "1 of 10 frequencies" in note
+
+
+def test_a_record_in_mm_s_and_a_narrow_record_are_warned_about():
+    from coupling.measured import VelocityRecord, comparison_range_hz, record_plausibility
+
+    t = np.arange(0, 10, 1 / 64)
+    record = VelocityRecord(t, 1e-5 * np.sin(2 * np.pi * 5 * t), 64.0, "narrow.csv")
+    (note,) = record_plausibility(record, prediction_range_hz=(1.0, 300.0))
+    assert "up to 32 Hz only" in note and "compared from 1 to 32 Hz" in note
+    assert comparison_range_hz(record, (1.0, 300.0)) == (1.0, 32.0)
+    in_mm_s = VelocityRecord(t, 1e3 * record.velocity_m_s, 64.0, "mm.csv")  # 0.01 "m/s": plausible alone
+    assert record_plausibility(in_mm_s, prediction_range_hz=(1.0, 30.0)) == []
+    (note,) = record_plausibility(in_mm_s, prediction_range_hz=(1.0, 30.0), predicted_ppv_m_s=2e-5)
+    assert "500 times the predicted" in note and "is it in mm/s" in note
+    (note,) = record_plausibility(VelocityRecord(t, 1e4 * in_mm_s.velocity_m_s, 64.0, "x"))
+    assert "outside the 1e-07..0.05 m/s" in note
