@@ -17,10 +17,12 @@ only for the site it was made for.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
 import os
+from collections.abc import Iterator
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -29,7 +31,8 @@ from .sweep import DEFAULT_CACHE_DIR
 from .sweep import compute_soil_frf as compute_3d
 from .sweep import request_key as request_key_3d
 
-__all__ = ["MODELS", "soil_model", "request_key", "cached_soil_frf", "compute_site_soil_frf"]
+__all__ = ["MODELS", "soil_model", "request_key", "cached_soil_frf", "compute_site_soil_frf", "read_cache_entry",
+           "claimed"]
 
 logger = logging.getLogger(__name__)
 
@@ -73,9 +76,81 @@ def request_key(site: dict) -> str:
 
 
 def cached_soil_frf(site: dict, *, cache_dir: str | Path = DEFAULT_CACHE_DIR) -> Path | None:
-    """The cached dataset of this site (``cache_dir/<request_key>/frf.nc``), or None."""
+    """The cached dataset of this site (``cache_dir/<request_key>/frf.nc``) if it is valid for
+    this request (`read_cache_entry`), else None."""
     path = Path(cache_dir) / request_key(site) / "frf.nc"
-    return path if path.exists() else None
+    fem = FemSettings.from_site(site)
+    return path if read_cache_entry(path, request_key(site), fem.frequencies_hz()) is not None else None
+
+
+def read_cache_entry(path: str | Path, key: str, frequency_hz):
+    """The `SoilFRF` cached at ``path`` if it answers this request, else None (logged).
+
+    An entry is used only if it reads back whole (its checksum), its ``site_hash`` is ``key``
+    and its frequencies are ``frequency_hz``: a valid entry of another request placed under
+    this key (16 frequencies for a 60-frequency request) is not this request's answer. A
+    damaged or foreign entry is reported and left to be recomputed (and overwritten).
+    """
+    import numpy as np
+
+    from coupling.soil_frf import SoilFRF
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        frf = SoilFRF.from_netcdf(path)
+    except (OSError, ValueError) as error:  # corrupt or truncated
+        logger.warning("soil FRF cache entry %s is unreadable (%s): computing it again", path, error)
+        return None
+    wanted = np.asarray(frequency_hz, dtype=float)
+    found = frf.attrs.get("site_hash")
+    if found != key:
+        logger.warning("soil FRF cache entry %s was made for site hash %s, not this request's %s: "
+                       "computing it again", path, found, key)
+        return None
+    if frf.frequency_hz.shape != wanted.shape or not np.allclose(frf.frequency_hz, wanted, rtol=1e-12, atol=0):
+        logger.warning("soil FRF cache entry %s holds %d frequencies (%g-%g Hz), this request %d (%g-%g Hz): "
+                       "computing it again", path, frf.frequency_hz.size, frf.frequency_hz[0],
+                       frf.frequency_hz[-1], wanted.size, wanted[0], wanted[-1])
+        return None
+    logger.info("soil FRF cache hit: %s", path)
+    return frf
+
+
+@contextlib.contextmanager
+def claimed(folder: str | Path, *, what: str = "these FRFs") -> Iterator[None]:
+    """Hold the claim on a cache entry's folder while it is computed (``folder/.lock``, flock).
+
+    A second process asking for the same entry waits here (logging that it waits, and for
+    whom) and then finds the first one's result in the cache instead of doing the work again.
+    The lock is the kernel's: it is released when its holder ends, even by SIGKILL, so a killed
+    run never leaves a stale claim. On a platform without ``fcntl`` nothing is locked.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no claim; both runs compute, and the atomic writes keep one result
+        yield
+        return
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            logger.warning("waiting for %s, which is computing %s (%s); its result will be reused",
+                           holder, what, folder)
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"process {os.getpid()}\n")
+        handle.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE_DIR,
@@ -103,26 +178,31 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
     """
     fem = FemSettings.from_site(site)
     if fem.model == "fem3d":
-        return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
+        if cache_dir is None or "frequencies_hz" in sweep_options:
+            return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
+        with claimed(Path(cache_dir) / request_key_3d(site), what="the 3D FRFs"):  # a second run waits, then hits
+            return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
     if sweep_options:
         raise TypeError(f"{', '.join(sorted(sweep_options))}: options of the 3D sweep (fem.sweep), "
                         f"but this site's [fem] model is {fem.model!r}")
 
-    from coupling.soil_frf import SoilFRF
-
     from .fem25d import compute_soil_frf as compute_25d
 
     key = _request_key_25d(site, fem)
-    entry = None if cache_dir is None else Path(cache_dir) / key / "frf.nc"
-    if entry is not None and entry.exists():
-        try:
-            return SoilFRF.from_netcdf(entry)
-        except (OSError, ValueError) as error:  # corrupt or truncated: recompute
-            logger.warning("recomputing the 2.5D FRFs: cache entry %s unreadable (%s)", entry, error)
-    frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
-                      progress=progress)
-    frf = replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
-    if entry is not None:
-        entry.parent.mkdir(parents=True, exist_ok=True)
+    if cache_dir is None:
+        frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
+                          progress=progress)
+        return replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
+    entry = Path(cache_dir) / key / "frf.nc"
+    cached = read_cache_entry(entry, key, fem.frequencies_hz())
+    if cached is not None:
+        return cached
+    with claimed(entry.parent, what="the 2.5D FRFs"):
+        cached = read_cache_entry(entry, key, fem.frequencies_hz())  # computed while we waited?
+        if cached is not None:
+            return cached
+        frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
+                          progress=progress, checkpoint_dir=entry.parent / "bands")
+        frf = replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
         frf.to_netcdf(entry)
-    return frf
+        return frf

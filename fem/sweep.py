@@ -94,7 +94,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
     coupling.soil_frf.SoilFRF
     """
     import mesh as mesh_pkg
-    from coupling.soil_frf import CorruptFileError, SoilFRF
+    from coupling.soil_frf import SoilFRF
 
     settings = FemSettings.from_site(site)
     if chunk_frequencies is None:
@@ -115,16 +115,14 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
     distance = np.arange(0.0, domain.extent.study_length_m + 1e-9, settings.distance_step_m)
     folder = None if cache_dir is None else Path(cache_dir) / key
     if folder is not None:
+        from .soil_model import read_cache_entry
+
         final = folder / "frf.nc"
         if final.exists():
-            try:
-                frf = SoilFRF.from_netcdf(final)
-            except CorruptFileError as error:
-                logger.warning("soil FRF cache entry %s is damaged (%s): computing it again", final, error)
-                final.unlink(missing_ok=True)
-            else:
-                logger.info("soil FRF cache hit: %s", final)
+            frf = read_cache_entry(final, key, frequencies)  # whole, and this request's answer
+            if frf is not None:
                 return frf
+            final.unlink(missing_ok=True)
         folder.mkdir(parents=True, exist_ok=True)
 
     receiver_xy = np.array([[r.x_m, r.y_m] for r in receivers]).reshape(-1, 2)

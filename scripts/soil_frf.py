@@ -137,7 +137,8 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
     (netCDF SoilFRF) and ``out`` with ``.csv``."""
     from coupling.distributed import dask_client
     from fem.site_check import check_site
-    from fem.soil_model import compute_site_soil_frf, soil_model
+    from coupling.soil_frf import SoilFRF
+    from fem.soil_model import cached_soil_frf, compute_site_soil_frf, soil_model
 
     limit = None if args.memory_limit_gb is None else 1e9 * args.memory_limit_gb
     check_site(site, base_dir=args.site.parent, fem=True, memory_limit_bytes=limit, strict=args.strict,
@@ -145,7 +146,11 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
     options = dict(cache_dir=args.frf_cache_dir)
     if soil_model(site) == "fem3d":  # the 2.5D model has no mesh cache or memory guard of its own
         options.update(mesh_cache_dir=args.cache_dir, memory_limit_bytes=limit)
-    if args.workers == 0 and args.scheduler is None:
+    cached = None if args.frf_cache_dir is None else cached_soil_frf(site, cache_dir=args.frf_cache_dir)
+    if cached is not None:  # a hit starts no Dask cluster
+        print(f"cache hit: {cached} (the FRFs of this site were computed before)", flush=True)
+        frf = SoilFRF.from_netcdf(cached)
+    elif args.workers == 0 and args.scheduler is None:
         frf = compute_site_soil_frf(site, **options)
     else:
         with dask_client(args.scheduler, workers=args.workers) as client:

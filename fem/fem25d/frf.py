@@ -24,6 +24,7 @@ basis and solver live inside its task, and BLAS/MKL run single-threaded in both.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import logging
 import math
@@ -155,6 +156,7 @@ def compute_section_frf(
     settings: Fem25dSettings | None = None,
     client=None,
     progress: bool = True,
+    checkpoint_dir=None,
 ) -> SectionFRF:
     """Vertical receptances of a cross-section model versus longitudinal distance.
 
@@ -174,6 +176,13 @@ def compute_section_frf(
         started for this call -- except inside a Dask task, which solves them in place.
     progress : bool, default: True
         A progress bar over frequencies (advanced per frequency in this process, per band on Dask).
+    checkpoint_dir : str or Path, optional
+        Keep each finished band here (``band_<lower>-<upper>Hz_<digest>.npz``, written atomically
+        with the SHA-256 of its arrays; the digest covers the model, the settings and the band's
+        frequencies). A sweep killed or interrupted resumes with the bands already done, so the
+        loss is bounded by one band (minutes); the result is bit for bit that of an
+        uninterrupted run, since bands share nothing. A damaged checkpoint is reported and
+        solved again.
 
     Returns
     -------
@@ -201,9 +210,23 @@ def compute_section_frf(
     stats = {"bands": [], "wavenumbers": np.zeros(frequency.size, dtype=int),
              "solves": np.zeros(frequency.size, dtype=int)}
     bands = settings.bands(frequency)
-    in_process = client is None and (settings.workers == 1 or len(bands) == 1 or _inside_dask_worker())
-    bar = tqdm(total=frequency.size, desc="2.5D FRF", unit="f", disable=not progress)
-    if in_process:
+    store = None if checkpoint_dir is None else _BandStore(checkpoint_dir, model, settings, frequency)
+    done = [] if store is None else [(indices, store.load(lower, upper, indices)) for lower, upper, indices in bands]
+    done = [(indices, result) for indices, result in done if result is not None]
+    if done:
+        logger.info("2.5D sweep: resuming, %d of %d bands already done (%s)", len(done), len(bands), checkpoint_dir)
+    finished = {float(frequency[indices[0]]) for indices, _ in done}
+    bands = [b for b in bands if float(frequency[b[2][0]]) not in finished]
+    in_process = client is None and (settings.workers == 1 or len(bands) <= 1 or _inside_dask_worker())
+    bar = tqdm(total=frequency.size, desc="2.5D FRF", unit="f", disable=not progress,
+               initial=sum(indices.size for indices, _ in done))
+    for indices, (band_invert, band_receivers, wavenumbers, solves, band_stats) in done:
+        invert[indices], receivers[indices] = band_invert, band_receivers
+        stats["wavenumbers"][indices], stats["solves"][indices] = wavenumbers, solves
+        stats["bands"].append(band_stats)
+    if not bands:
+        results = iter(())
+    elif in_process:
         results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices], bar.update))
                    for lower, upper, indices in bands)
     elif client is not None:
@@ -215,10 +238,55 @@ def compute_section_frf(
             invert[indices], receivers[indices] = band_invert, band_receivers
             stats["wavenumbers"][indices], stats["solves"][indices] = wavenumbers, solves
             stats["bands"].append(band_stats)
+            if store is not None:
+                store.save(indices, band_invert, band_receivers, wavenumbers, solves, band_stats)
             if not in_process:  # a Dask task reports its band when it is done
                 bar.update(indices.size)
     stats["bands"].sort(key=lambda b: b["lower_hz"])
     return SectionFRF(frequency, distance, invert, receivers, stats)
+
+
+class _BandStore:
+    """Finished bands of one sweep on disk (see ``checkpoint_dir`` of `compute_section_frf`)."""
+
+    def __init__(self, folder, model: SectionModel, settings: Fem25dSettings, frequency: np.ndarray):
+        from pathlib import Path
+
+        self.folder = Path(folder)
+        self.frequency = frequency
+        self.request = hashlib.sha256(f"{model!r}|{settings!r}".encode()).hexdigest()
+
+    def _path(self, indices: np.ndarray):
+        f = self.frequency[indices]
+        digest = hashlib.sha256(self.request.encode() + np.ascontiguousarray(f).tobytes()).hexdigest()[:16]
+        return self.folder / f"band_{f[0]:g}-{f[-1]:g}Hz_{digest}.npz"
+
+    def load(self, lower: float, upper: float, indices: np.ndarray):
+        from mesh.atomic import array_digest
+
+        path = self._path(indices)
+        if not path.exists():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = [data[k] for k in ("invert", "receivers", "wavenumbers", "solves")]
+                stats, checksum = json.loads(str(data["stats"])), str(data["sha256"])
+            if checksum != array_digest(*arrays):
+                raise ValueError("its arrays do not match their SHA-256")
+        except Exception as error:  # noqa: BLE001 -- a truncated zip raises any of several errors
+            logger.warning("2.5D band checkpoint %s is damaged (%s): solving the band again", path, error)
+            path.unlink(missing_ok=True)
+            return None
+        return (*arrays, stats)
+
+    def save(self, indices, invert, receivers, wavenumbers, solves, stats) -> None:
+        from mesh.atomic import array_digest, atomic_path
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        arrays = [np.asarray(a) for a in (invert, receivers, wavenumbers, solves)]
+        with atomic_path(self._path(indices)) as temporary:
+            np.savez(temporary, invert=arrays[0], receivers=arrays[1], wavenumbers=arrays[2], solves=arrays[3],
+                     stats=json.dumps(stats, default=lambda value: value.item()), sha256=array_digest(*arrays))
 
 
 def _inside_dask_worker() -> bool:
@@ -344,7 +412,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
 
 
 def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | None = None, client=None,
-                     progress: bool = True):
+                     progress: bool = True, checkpoint_dir=None):
     """The 2.5D soil FRF dataset of a site, as a :class:`coupling.soil_frf.SoilFRF`.
 
     Parameters
@@ -359,6 +427,8 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
         Solve the bands on this Dask cluster (see `compute_section_frf`).
     progress : bool, default: True
         A progress bar over frequencies.
+    checkpoint_dir : str or Path, optional
+        Keep finished bands there and resume from them (see `compute_section_frf`).
 
     Returns
     -------
@@ -367,7 +437,8 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
     """
     settings = settings or Fem25dSettings()
     model = SectionModel.from_site(site)
-    result = compute_section_frf(model, frequency_hz, settings=settings, client=client, progress=progress)
+    result = compute_section_frf(model, frequency_hz, settings=settings, client=client, progress=progress,
+                                 checkpoint_dir=checkpoint_dir)
     return to_soil_frf(result, model, settings, site_name=str(site.get("name", "")))
 
 
