@@ -225,7 +225,7 @@ def compute_section_frf(
         stats["wavenumbers"][indices], stats["solves"][indices] = wavenumbers, solves
         stats["bands"].append(band_stats)
     if not bands:
-        results = iter(())
+        results = (item for item in ())  # a generator: closing() below closes it
     elif in_process:
         results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices], bar.update))
                    for lower, upper, indices in bands)
