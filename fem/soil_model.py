@@ -170,7 +170,8 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
         in this process, the 2.5D bands on a local cluster of up to two workers.
     **sweep_options
         For ``"fem3d"``: passed to `fem.sweep.compute_soil_frf` (``mesh_cache_dir``,
-        ``memory_limit_bytes``, ...); the 2.5D model takes none (a ``TypeError`` names them).
+        ``memory_limit_bytes``, ...); the 2.5D model takes ``memory_limit_bytes`` only (its
+        guard, `fem.fem25d.cost`; a ``TypeError`` names the others).
 
     Returns
     -------
@@ -182,6 +183,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
             return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
         with claimed(Path(cache_dir) / request_key_3d(site), what="the 3D FRFs"):  # a second run waits, then hits
             return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
+    limit = sweep_options.pop("memory_limit_bytes", None)  # the one option both models take
     if sweep_options:
         raise TypeError(f"{', '.join(sorted(sweep_options))}: options of the 3D sweep (fem.sweep), "
                         f"but this site's [fem] model is {fem.model!r}")
@@ -191,7 +193,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
     key = _request_key_25d(site, fem)
     if cache_dir is None:
         frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
-                          progress=progress)
+                          progress=progress, memory_limit_bytes=limit)
         return replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
     entry = Path(cache_dir) / key / "frf.nc"
     cached = read_cache_entry(entry, key, fem.frequencies_hz())
@@ -202,7 +204,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
         if cached is not None:
             return cached
         frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
-                          progress=progress, checkpoint_dir=entry.parent / "bands")
+                          progress=progress, checkpoint_dir=entry.parent / "bands", memory_limit_bytes=limit)
         frf = replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
         frf.to_netcdf(entry)
         return frf

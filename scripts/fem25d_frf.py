@@ -211,15 +211,18 @@ def main(argv=None) -> int:
         settings_kw["band_upper_edges_hz"] = edges + (float(frequency.max()),)
 
     start = time.perf_counter()
-    if args.workers == 0 and args.scheduler is None:
-        _run(args, site, frequency, settings_kw, client=None)
-        workers = {}
-    else:
-        from coupling.distributed import dask_client
+    try:  # a sweep refused by its memory guard, or bad settings: one line, no traceback
+        if args.workers == 0 and args.scheduler is None:
+            _run(args, site, frequency, settings_kw, client=None)
+            workers = {}
+        else:
+            from coupling.distributed import dask_client
 
-        with dask_client(args.scheduler, workers=args.workers) as client:
-            _run(args, site, frequency, settings_kw, client)
-            workers = client.run(_peak_rss_mib)
+            with dask_client(args.scheduler, workers=args.workers) as client:
+                _run(args, site, frequency, settings_kw, client)
+                workers = client.run(_peak_rss_mib)
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
     wall = time.perf_counter() - start
     memory = f"peak memory {_peak_rss_mib():.0f} MiB"
     if workers:

@@ -143,9 +143,9 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
     limit = None if args.memory_limit_gb is None else 1e9 * args.memory_limit_gb
     check_site(site, base_dir=args.site.parent, fem=True, memory_limit_bytes=limit, strict=args.strict,
                source=str(args.site))
-    options = dict(cache_dir=args.frf_cache_dir)
-    if soil_model(site) == "fem3d":  # the 2.5D model has no mesh cache or memory guard of its own
-        options.update(mesh_cache_dir=args.cache_dir, memory_limit_bytes=limit)
+    options = dict(cache_dir=args.frf_cache_dir, memory_limit_bytes=limit)
+    if soil_model(site) == "fem3d":  # the 2.5D model has no mesh cache
+        options.update(mesh_cache_dir=args.cache_dir)
     cached = None if args.frf_cache_dir is None else cached_soil_frf(site, cache_dir=args.frf_cache_dir)
     if cached is not None:  # a hit starts no Dask cluster
         print(f"cache hit: {cached} (the FRFs of this site were computed before)", flush=True)

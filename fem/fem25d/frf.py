@@ -43,6 +43,7 @@ from .pml import PerfectlyMatchedLayer
 from .reduced import ReducedBasis
 from .settings import Fem25dSettings
 from .._threads import limited_threads
+from .cost import check_sweep_memory, estimate_sweep
 from .solvers import make_solver
 from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
 
@@ -157,6 +158,7 @@ def compute_section_frf(
     client=None,
     progress: bool = True,
     checkpoint_dir=None,
+    memory_limit_bytes: float | None = None,
 ) -> SectionFRF:
     """Vertical receptances of a cross-section model versus longitudinal distance.
 
@@ -183,6 +185,11 @@ def compute_section_frf(
         loss is bounded by one band (minutes); the result is bit for bit that of an
         uninterrupted run, since bands share nothing. A damaged checkpoint is reported and
         solved again.
+    memory_limit_bytes : float, optional
+        Refuse the sweep before any band starts if its largest band's estimated peak
+        (`fem.fem25d.cost`) exceeds this (default `fem.memory.memory_limit_bytes`). The estimate
+        of time and memory is logged first; the progress bar counts estimated seconds of work,
+        not frequencies, so its rate and remaining time hold while the costly bands run.
 
     Returns
     -------
@@ -210,6 +217,12 @@ def compute_section_frf(
     stats = {"bands": [], "wavenumbers": np.zeros(frequency.size, dtype=int),
              "solves": np.zeros(frequency.size, dtype=int)}
     bands = settings.bands(frequency)
+    workers = settings.workers if client is None else max(1, len(client.scheduler_info()["workers"]))
+    plan = estimate_sweep(model, frequency, settings, workers=workers)
+    # a long run says what it will cost before it starts, at a level the scripts show by default
+    logger.log(logging.WARNING if plan.seconds > 600 else logging.INFO, "estimate of the %s", plan.summary())
+    check_sweep_memory(plan, limit_bytes=memory_limit_bytes)
+    weight = {b.lower_hz: b.seconds / b.frequencies for b in plan.bands}  # estimated s per frequency
     store = None if checkpoint_dir is None else _BandStore(checkpoint_dir, model, settings, frequency)
     done = [] if store is None else [(indices, store.load(lower, upper, indices)) for lower, upper, indices in bands]
     done = [(indices, result) for indices, result in done if result is not None]
@@ -218,8 +231,9 @@ def compute_section_frf(
     finished = {float(frequency[indices[0]]) for indices, _ in done}
     bands = [b for b in bands if float(frequency[b[2][0]]) not in finished]
     in_process = client is None and (settings.workers == 1 or len(bands) <= 1 or _inside_dask_worker())
-    bar = tqdm(total=frequency.size, desc="2.5D FRF", unit="f", disable=not progress,
-               initial=sum(indices.size for indices, _ in done))
+    bar = tqdm(total=sum(b.seconds for b in plan.bands), desc="2.5D FRF", disable=not progress,
+               initial=sum(weight[float(frequency[i[0]])] * i.size for i, _ in done),
+               bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s of estimated work [{elapsed}<{remaining}]")
     for indices, (band_invert, band_receivers, wavenumbers, solves, band_stats) in done:
         invert[indices], receivers[indices] = band_invert, band_receivers
         stats["wavenumbers"][indices], stats["solves"][indices] = wavenumbers, solves
@@ -227,7 +241,8 @@ def compute_section_frf(
     if not bands:
         results = (item for item in ())  # a generator: closing() below closes it
     elif in_process:
-        results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices], bar.update))
+        results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices],
+                                         lambda n, w=weight[lower]: bar.update(n * w)))
                    for lower, upper, indices in bands)
     elif client is not None:
         results = _dask_bands(client, model, settings, bands, frequency)
@@ -241,7 +256,7 @@ def compute_section_frf(
             if store is not None:
                 store.save(indices, band_invert, band_receivers, wavenumbers, solves, band_stats)
             if not in_process:  # a Dask task reports its band when it is done
-                bar.update(indices.size)
+                bar.update(weight[float(frequency[indices[0]])] * indices.size)
     stats["bands"].sort(key=lambda b: b["lower_hz"])
     return SectionFRF(frequency, distance, invert, receivers, stats)
 
@@ -412,7 +427,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
 
 
 def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | None = None, client=None,
-                     progress: bool = True, checkpoint_dir=None):
+                     progress: bool = True, checkpoint_dir=None, memory_limit_bytes: float | None = None):
     """The 2.5D soil FRF dataset of a site, as a :class:`coupling.soil_frf.SoilFRF`.
 
     Parameters
@@ -429,6 +444,8 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
         A progress bar over frequencies.
     checkpoint_dir : str or Path, optional
         Keep finished bands there and resume from them (see `compute_section_frf`).
+    memory_limit_bytes : float, optional
+        The memory guard's limit (see `compute_section_frf`).
 
     Returns
     -------
@@ -438,7 +455,7 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
     settings = settings or Fem25dSettings()
     model = SectionModel.from_site(site)
     result = compute_section_frf(model, frequency_hz, settings=settings, client=client, progress=progress,
-                                 checkpoint_dir=checkpoint_dir)
+                                 checkpoint_dir=checkpoint_dir, memory_limit_bytes=memory_limit_bytes)
     return to_soil_frf(result, model, settings, site_name=str(site.get("name", "")))
 
 
