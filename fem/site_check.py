@@ -159,6 +159,9 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
                                 "(0, 0.5) (-)")
         if receivers is not None:
             problems += _receivers_outside(receivers, domain)
+        model = fem_table.get("model", "fem3d") if isinstance(fem_table, dict) else "fem3d"
+        if model == "fem3d":
+            problems += _interfaces_cutting_the_tunnel(domain)
     if coupling is not None:
         parse(lambda: check_pad_window(coupling.train, coupling.pads))
         reach = frf_max_distance_m
@@ -203,6 +206,27 @@ def _receivers_outside(receivers, domain) -> list[str]:
         elif radius > study + _LOCATION_TOLERANCE_M:
             out.append(f"{where} is beyond the study area: the radius must lie in [{inner:g}, {study:g}] m; "
                        "enlarge model.study_radial_m to observe farther away")
+    return out
+
+
+#: Clearance between a layer interface and the lining the 3D mesher needs, m: closer, the lining's
+#: transfinite blocks and the layer's surface meet in slivers.
+_INTERFACE_CLEARANCE_M = 0.05
+
+
+def _interfaces_cutting_the_tunnel(domain) -> list[str]:
+    """Issue 18: the 3D quarter model's lining is built of transfinite blocks that one soil layer
+    surrounds, so a horizontal layer interface through (or grazing) the lining cannot be meshed;
+    refuse it here, with the fixes, rather than let the mesher fail. The 2.5D section mesh splits
+    the lining and the soil along the interface and takes it."""
+    outer = domain.tunnel.outer_radius_m
+    out = []
+    for i, y in enumerate(domain.soil.interfaces_y_m):
+        if abs(y) < outer + _INTERFACE_CLEARANCE_M:
+            out.append(f"soil.layers[{i}].bottom_y_m = {y:g} m: this layer interface cuts the tunnel (lining outer "
+                       f"radius {outer:g} m, the interface must clear it by {_INTERFACE_CLEARANCE_M:g} m: |y| >= "
+                       f"{outer + _INTERFACE_CLEARANCE_M:g} m), which the 3D model cannot mesh; move the interface "
+                       "above or below the tunnel, or set [fem] model = \"fem2.5d\", whose section mesh takes it")
     return out
 
 

@@ -141,8 +141,11 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
     from fem.soil_model import cached_soil_frf, compute_site_soil_frf, soil_model
 
     limit = None if args.memory_limit_gb is None else 1e9 * args.memory_limit_gb
-    check_site(site, base_dir=args.site.parent, fem=True, memory_limit_bytes=limit, strict=args.strict,
-               source=str(args.site))
+    check = check_site(site, base_dir=args.site.parent, fem=True, memory_limit_bytes=limit, strict=args.strict,
+                       source=str(args.site))
+    for band in check.bands:  # the 3D bands' estimate, before a long run (the 2.5D sweep logs its own)
+        print(f"estimate: 3D band <= {band.f_max_hz:g} Hz: about {band.dofs:,} dofs, "
+              f"{band.memory_bytes / 1e9:.1f} GB ({band.solver})", flush=True)
     options = dict(cache_dir=args.frf_cache_dir, memory_limit_bytes=limit)
     if soil_model(site) == "fem3d":  # the 2.5D model has no mesh cache
         options.update(mesh_cache_dir=args.cache_dir)
@@ -165,8 +168,28 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
     return frf
 
 
+def _check_arguments(args: argparse.Namespace) -> None:
+    """Refuse bad options before the site is read or any work starts (one line, rc 2)."""
+    import math
+
+    problems = []
+    if args.memory_limit_gb is not None and not (math.isfinite(args.memory_limit_gb) and args.memory_limit_gb > 0):
+        problems.append(f"--memory-limit-gb must be a finite number > 0 GB, got {args.memory_limit_gb}")
+    if args.workers is not None and args.workers < 0:
+        problems.append(f"--workers must be >= 0 (0: no Dask), got {args.workers}")
+    if args.threads < 1:
+        problems.append(f"--threads must be >= 1, got {args.threads}")
+    for f in args.f_max_hz or ():
+        if not (math.isfinite(f) and f > 0):
+            problems.append(f"--f-max-hz values must be finite numbers > 0 Hz, got {f}")
+    if problems:
+        print(f"soil_frf.py: error: {'; '.join(problems)}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    _check_arguments(args)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     site = load_site_or_exit(args.site, "soil_frf.py")

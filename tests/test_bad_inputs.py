@@ -105,6 +105,14 @@ for script in ("soil_frf", "fem25d_frf", "mesh_convergence"):  # every script lo
         Case(f"{script}: empty site file", ("--site", "{site}"), ("holds no settings",), site="", script=script),
     ]
 CASES += [
+    Case("soil_frf: negative memory limit", ("--memory-limit-gb", "-1"), ("--memory-limit-gb", "> 0 GB", "-1"),
+         script="soil_frf"),
+    Case("soil_frf: negative workers", ("--workers", "-2"), ("--workers must be >= 0", "-2"), script="soil_frf"),
+    Case("soil_frf: layer interface through the tunnel (3D)", ("--site", "{site}"),
+         ("cuts the tunnel", "fem2.5d"), script="soil_frf",
+         site=TURIN.replace('model = "fem2.5d"', 'model = "fem3d"').replace(
+             "[[soil.layers]]", "[[soil.layers]]\nname = \"top\"\nshear_wave_speed_m_s = 250.0\npoisson_ratio = 0.3\n"
+             "density_kg_m3 = 1900.0\ndamping_ratio = 0.03\nbottom_y_m = -1.0\n\n[[soil.layers]]", 1)),
     Case("fem25d_frf: Poisson's ratio 0.5", ("--site", "{site}", "--workers", "0"),
          ("poisson_ratio = 0.5",), site=NU_HALF, script="fem25d_frf"),
     Case("fem25d_frf: receiver inside the bore", ("--site", "{site}", "--workers", "0"),
