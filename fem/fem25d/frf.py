@@ -39,13 +39,13 @@ from mesh.section import SectionGeometry, build_section
 
 from .model import Material, SectionModel
 from .operators import assemble_operators
-from .pml import PerfectlyMatchedLayer
+from .pml import PerfectlyMatchedLayer, stretch_length_for_reflection
 from .reduced import ReducedBasis
 from .settings import Fem25dSettings
 from .._threads import limited_threads
 from .cost import check_sweep_memory, estimate_sweep
 from .solvers import make_solver
-from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
+from .wavenumbers import refine_for_transform, sinc, wavenumber_grid
 
 __all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function"]
 
@@ -64,8 +64,9 @@ class SectionFRF:
         Footprint-averaged vertical receptance at the loaded footprint's line.
     receiver_m_per_n : (nf, nr, nd) complex ndarray
     stats : dict
-        ``bands`` (unknowns, elements, seconds per band), ``wavenumbers`` (samples per
-        frequency), ``solves`` (factorisations per frequency).
+        ``bands`` (unknowns, elements, seconds per band, and per frequency the wavenumber error
+        control's ``refinement_rounds`` and ``transform_error_ratio``), ``wavenumbers`` (samples
+        per frequency), ``solves`` (factorisations per frequency).
     """
 
     frequency_hz: np.ndarray
@@ -362,6 +363,32 @@ def _direct_sweep(operators, solver, k: np.ndarray, omega: float):
     return a, r, k.size
 
 
+def band_pml(model: SectionModel, settings: Fem25dSettings, geometry: SectionGeometry,
+             lower_hz: float) -> PerfectlyMatchedLayer:
+    """The PML of a band whose lowest frequency is ``lower_hz``.
+
+    Its stretch length: ``settings.pml_stretch_wavelengths`` P wavelengths of the fastest soil at
+    ``lower_hz`` if set; else the weakest stretch whose estimated reflection ``exp(-2 q ell)`` of
+    the least absorbed wave that shapes the FRF meets ``settings.pml_reflection_tolerance``
+    (:func:`~fem.fem25d.pml.stretch_length_for_reflection`). That wave travels nearly along the
+    axis, ``k`` close to the slowest soil's ``k_S``, where its in-section wavenumber ``q`` is
+    smallest: at least ``sqrt(2 xi) k_S`` through the damping, and structure in ``k`` finer than
+    ``1 / max_distance_m`` does not show at the dataset's distances (``|q| >= sqrt(2 k_S / d_max)``
+    there); at low frequency, where ``k_S d_max`` is small, every wave that matters has
+    ``|q| ~ k_S``. So ``q = k_S min(1, max(sqrt(2 xi), sqrt(2 / (k_S d_max))))``.
+    """
+    fastest = max(m.p_wave_speed_m_s for m in model.layers)
+    if settings.pml_stretch_wavelengths is not None:
+        stretch = settings.pml_stretch_wavelengths * fastest / lower_hz
+    else:
+        k_s = 2 * math.pi * lower_hz / min(m.shear_wave_speed_m_s for m in model.layers)
+        xi = max(min(m.damping_ratio for m in model.layers), 0.005)
+        q = k_s * min(1.0, max(math.sqrt(2 * xi), math.sqrt(2 / (k_s * settings.max_distance_m))))
+        stretch = stretch_length_for_reflection(settings.pml_reflection_tolerance, q)
+    return PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
+                                 geometry.pml_thickness_m, stretch)
+
+
 def _solve_band(model: SectionModel, settings: Fem25dSettings, lower: float, upper: float,
                 frequency: np.ndarray, tick=None):
     """One band: mesh, PML, operators, analysis, then every frequency of the band.
@@ -388,8 +415,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     distance = settings.distance_m
 
     section = build_section(geometry, element_size_function(model, settings, upper))
-    pml = PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
-                                geometry.pml_thickness_m, settings.pml_stretch_wavelengths * max(soil_p) / lower)
+    pml = band_pml(model, settings, geometry, lower)
     operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
     solver = make_solver(operators.pattern, settings.solver)
     basis = (ReducedBasis(operators, solver, max_size=settings.reduced_max_size)
@@ -399,29 +425,42 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     receivers = np.zeros((frequency.size, len(model.receivers), distance.size), dtype=complex)
     wavenumbers = np.zeros(frequency.size, dtype=int)
     solves = np.zeros(frequency.size, dtype=int)
+    refinement = []  # (bisection rounds, estimated transform error / tolerance) per frequency
     try:
         for i, f in enumerate(frequency):
             omega = 2 * math.pi * f
-            k = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
-                                footprint_length_m=length, receiver_distance_m=receiver_distance,
-                                sampling=settings.sampling)
-            if basis is not None:
-                before = basis.n_solves
-                a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
-                solves[i] = basis.n_solves - before
-            else:
-                a, r, solves[i] = _direct_sweep(operators, solver, k, omega)
-            load = sinc(0.5 * k * length)
-            weights = cosine_transform_weights(k, distance)
-            invert[i] = weights @ (load**2 * a)
-            receivers[i] = (weights @ (load * r).T).T
+            initial = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
+                                      footprint_length_m=length, receiver_distance_m=receiver_distance,
+                                      sampling=settings.sampling)
+            before = basis.n_solves if basis is not None else 0
+            direct = [0]
+
+            def integrands(k, omega=omega):
+                """Rows: ``sinc^2 a(k)`` (invert) and ``sinc r(k)`` per receiver, at wavenumbers ``k``."""
+                if basis is not None:
+                    a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
+                else:
+                    a, r, n = _direct_sweep(operators, solver, k, omega)
+                    direct[0] += n
+                load = sinc(0.5 * k * length)
+                return np.vstack([load**2 * a, load * r])
+
+            s = settings.sampling
+            k, _, transformed, report = refine_for_transform(  # transformed: (nd, 1 + n_receivers)
+                initial, integrands, distance, tolerance=s.transform_tolerance, floor=s.transform_floor,
+                max_rounds=s.max_refinements)
+            solves[i] = basis.n_solves - before if basis is not None else direct[0]
+            invert[i] = transformed[:, 0]
+            receivers[i] = transformed[:, 1:].T
             wavenumbers[i] = k.size
+            refinement.append((report.rounds, report.error_ratio))
             if tick is not None:
                 tick(1)
     finally:
         solver.release()
     stats = {"lower_hz": lower, "upper_hz": upper, "n_dofs": operators.n_dofs, "n_elements": section.n_elements,
-             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name}
+             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name,
+             "refinement_rounds": [r for r, _ in refinement], "transform_error_ratio": [e for _, e in refinement]}
     logger.info("band %.0f-%.0f Hz: %d unknowns, %.1f s", lower, upper, operators.n_dofs, stats["seconds"])
     return invert, receivers, wavenumbers, solves, stats
 
