@@ -34,6 +34,8 @@ import time
 import tomllib
 from pathlib import Path
 
+from coupling._console import configure_logging
+
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
@@ -98,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin.toml", help="site file")
+    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin.toml",
+                        help="site file (default: sites/turin.toml)")
     parser.add_argument("--frequencies-hz", type=parse_frequencies, default=parse_frequencies("5:60:5"),
                         help="frequencies, Hz: start:stop:step or a list (default 5:60:5); on the "
                              "site's [fem] grid")
@@ -110,8 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose,
+                      fmt="%(levelname)s %(name)s: %(message)s")
 
     with open(args.site, "rb") as handle:
         site = tomllib.load(handle)

@@ -43,15 +43,21 @@ def _parser() -> argparse.ArgumentParser:
                "frequency_min_hz..frequency_max_hz step frequency_step_hz.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--site", type=Path, default=Path("sites/turin.toml"), help="site file (TOML); default: %(default)s")
-    parser.add_argument("--out", type=Path, default=None, help="output directory; default: results/<site name>/fem25d")
+    parser.add_argument("--site", type=Path, default=Path(__file__).resolve().parent.parent / "sites" / "turin.toml",
+                        help="site file (TOML); default: sites/turin.toml")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output directory; default: results/<site name>/fem25d (with --stokes: "
+                             "results/<site name>/stokes25d)")
     parser.add_argument("--f-min-hz", type=float, default=None, help="lowest frequency, Hz")
     parser.add_argument("--f-max-hz", type=float, default=None, help="highest frequency, Hz")
     parser.add_argument("--f-step-hz", type=float, default=None, help="frequency step, Hz")
     parser.add_argument("--frequencies", type=str, default=None, help="explicit comma-separated frequencies, Hz (overrides the range)")
-    parser.add_argument("--stokes", action="store_true", help="no-tunnel full-space validation against the Stokes solution")
-    parser.add_argument("--max-distance-m", type=float, default=40.0, help="largest longitudinal distance, m; default: %(default)s")
-    parser.add_argument("--distance-step-m", type=float, default=0.25, help="distance step, m; default: %(default)s")
+    parser.add_argument("--stokes", action="store_true", help="no-tunnel full-space validation against the Stokes solution (default "
+                        "frequencies 31.5, 63, 125 Hz)")
+    parser.add_argument("--max-distance-m", type=float, default=40.0, help="largest longitudinal distance, m; default: %(default)s (this script's "
+                        "own; soil_frf.py uses the site's [fem] settings)")
+    parser.add_argument("--distance-step-m", type=float, default=0.25, help="distance step, m; default: %(default)s (soil_frf.py and predict_site.py use the "
+                        "site's [fem] distance_step_m)")
     parser.add_argument("--study-margin-m", type=float, default=None,
                         help="soil between the lining and the PML, m; default: 2 m (6.5 m with --stokes)")
     parser.add_argument("--element-order", type=int, choices=(1, 2), default=2, help="triangle order; default: %(default)s")
@@ -69,6 +75,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="BLAS/MKL threads of each band, in this process or a worker (Fem25dSettings.threads); "
                              "1 is fastest for these small systems; default: %(default)s")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="log progress, Dask's cluster messages included")
     return parser
 
 
@@ -185,6 +193,11 @@ def main(argv=None) -> int:
         parser.error(f"--workers must be >= 0 (0: no Dask), got {args.workers}")
     for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
         os.environ[variable] = str(args.threads)
+    import logging
+
+    from coupling._console import configure_logging
+
+    configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose)
 
     import time
     import tomllib

@@ -44,6 +44,8 @@ import tomllib
 from dataclasses import replace
 from pathlib import Path
 
+from coupling._console import configure_logging
+
 import numpy as np
 
 #: Default levels of the 2.5D study, multiples of the default element sizes (coarse to fine).
@@ -53,7 +55,8 @@ SIZE_FACTORS_25D = (2.0, 1.5, 1.0, 0.75, 0.5)
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=Path("sites/turin.toml"), help="site file (default: %(default)s)")
+    parser.add_argument("--site", type=Path, default=Path(__file__).resolve().parent.parent / "sites" / "turin.toml",
+                        help="site file (default: sites/turin.toml)")
     parser.add_argument("--model", choices=("fem3d", "fem2.5d"), default=None,
                         help="soil model studied (default: the site's [fem] model)")
     parser.add_argument("--f-max-hz", type=float, default=30.0, help="f_max the meshes are sized for, Hz (default: %(default)s)")
@@ -66,10 +69,11 @@ def main(argv=None) -> int:
                              + ", ".join(f"{s:g}" for s in SIZE_FACTORS_25D) + ")")
     parser.add_argument("--max-distance-m", type=float, default=None,
                         help="fem2.5d only: largest distance along the invert compared, m (default: 20)")
-    parser.add_argument("--out", type=Path, default=Path("results/convergence"), help="output directory")
+    parser.add_argument("--out", type=Path, default=Path("results/convergence"),
+                        help="output directory (default: results/convergence, relative to the current folder)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose)
 
     from fem.soil_model import soil_model
 

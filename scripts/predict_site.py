@@ -44,6 +44,7 @@ import numpy as np
 from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
+from coupling._console import configure_logging
 from coupling.distributed import dask_client
 
 REPO = Path(__file__).resolve().parent.parent
@@ -92,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep", default=None, metavar="SECTION.KEY=V1,V2,...",
                         help="parameter study over one site setting, e.g. "
                              "roughness.sncf_a=1e-6,2e-6,4e-6; writes OUT/sweep_<key>/ with overlays and "
-                             "the insertion gain per third-octave band against the first value")
+                             "the level change per third-octave band against the first value, dB")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS|FILE",
                         help="--sweep: run the values on this Dask cluster, given by its scheduler's "
                              "address (tcp://host:8786) or scheduler file (docs/distributed.md); "
@@ -134,6 +135,8 @@ def _parser() -> argparse.ArgumentParser:
                              "of the memory available now); a band that would need more is refused "
                              "before it starts")
     parser.add_argument("--quiet", action="store_true", help="no progress bars, warnings only")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="also log Dask's cluster messages (scheduler, workers)")
     return parser
 
 
@@ -254,7 +257,9 @@ def _soil_provider(args: argparse.Namespace, parser: argparse.ArgumentParser, si
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
+    if args.quiet and args.verbose:
+        parser.error("--quiet and --verbose exclude each other: choose one")
+    configure_logging(logging.WARNING if args.quiet else logging.INFO, dask_info=args.verbose)
     try:
         return _run(args, parser)
     except (ValueError, TypeError, OSError) as error:  # bad site, FRF, record or sweep: named
@@ -312,21 +317,20 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                 results = sweep.run_sweep(site, study, soil, folder, client=client, **options)
         for label, result in zip(study.labels(), results):
             m = result.metrics[result.receivers[0]]
-            logger.info("%s: PPV %.4g mm/s, max slow RMS %.4g mm/s", label, 1e3 * m.ppv_m_s,
-                        1e3 * m.max_rms_slow_m_s)
-        logger.info("wrote %s", folder / "report.md")
+            print(f"{label}: {result.receivers[0]}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max slow RMS "
+                  f"{1e3 * m.max_rms_slow_m_s:.4g} mm/s")
+        print(f"results in {folder} (report.md)")
         return 0
     result = prediction.run_prediction(site, soil, out, base_dir=args.site.parent, measured=record,
                                        duration_s=args.duration_s, figures=not args.no_figures,
                                        hooks=[*FIGURE_HOOKS, *([view_3d_hook(site, args.view_3d_hz)]
                                                                 if args.view_3d_hz is not None else [])],
                                        progress=progress)
-    for name in result.receivers:
+    for name in result.receivers:  # the summary on stdout, the log on stderr
         m = result.metrics[name]
-        logger.info("%s: PPV %.4g mm/s, max running RMS %.4g mm/s (slow) %.4g mm/s (fast), %.1f VdB",
-                    name, 1e3 * m.ppv_m_s, 1e3 * m.max_rms_slow_m_s, 1e3 * m.max_rms_fast_m_s,
-                    m.max_rms_slow_vdb)
-    logger.info("wrote %s", out / "report.md")
+        print(f"{name}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max running RMS {1e3 * m.max_rms_slow_m_s:.4g} "
+              f"mm/s (slow) {1e3 * m.max_rms_fast_m_s:.4g} mm/s (fast), {m.max_rms_slow_vdb:.1f} VdB")
+    print(f"results in {out} (report.md)")
     return 0
 
 

@@ -1,26 +1,37 @@
-"""Soil and tunnel FRFs for a site: the 3D FEM model of the paper (seed §3.2).
+"""Soil and tunnel FRFs for a site, by the model its ``[fem] model`` names.
 
-Each frequency band of the site's ``[fem] bands_hz`` is meshed for its own f_max (element size
-``d <= p Vs_min / (n f_max)``), with an absorbing zone sized for the band's lowest frequency.
+``fem3d`` is the paper's 3D quarter model (seed §3.2; the code's default); ``fem2.5d`` the
+cross-section model in the axial wavenumber domain (``fem.fem25d``, docs/fem25d.md), which
+``sites/turin.toml`` uses. Either way the result is one ``coupling.soil_frf.SoilFRF`` (invert line
+and receivers against longitudinal distance), cached by the content hash of the site's FEM
+settings in ``--frf-cache-dir``; the 3D sweep resumes where an interrupted run stopped.
 
-``--mesh-only`` builds the band meshes (or loads them from ``results/cache/mesh``), prints each
-mesh report and writes, per band, into ``--out`` (default ``results/<site>/mesh``):
-``mesh_<f>hz.vtu`` (open in ParaView; cell fields material, absorbing_depth_m, region),
-``report_<f>hz.txt`` and ``.json``, with ``--picture`` ``mesh_<f>hz.png``, and for all bands
-``mesh_summary.csv``.
+FRF mode (default): ``--out`` is a file stem: the dataset is written as ``STEM.nc`` (netCDF,
+with receivers) and ``STEM.csv`` (``frequency_hz,distance_m,receptance_re,receptance_im``,
+invert, m/N); a suffix given with the stem is replaced. Default stem:
+``results/<site name>/soil_frf`` (the file ``predict_site.py`` finds by itself when its site hash
+matches). The site is checked first (``fem.site_check``), each 3D band's memory included: a band
+that would not fit in ``--memory-limit-gb`` is refused before anything is meshed. The work runs
+on Dask (docs/distributed.md): a local cluster of one worker per core by default,
+``--scheduler ADDRESS|FILE`` for an existing one, ``--workers 0`` in this process.
+
+``--mesh-only`` (3D model): ``--out`` is a folder (default ``results/<site name>/mesh``). Each
+band of ``[fem] bands_hz`` is meshed for its own f_max (element size ``d <= p Vs_min / (n
+f_max)``, docs/physics.md), with an absorbing zone sized for the band's lowest frequency, or
+loaded from ``--cache-dir``; per band it prints the mesh report and writes ``mesh_<f>hz.vtu``
+(ParaView; cell fields material, absorbing_depth_m, region), ``report_<f>hz.txt`` and
+``.json``, with ``--picture`` ``mesh_<f>hz.png``; for all bands ``mesh_summary.csv``.
+
+Realistic times (2 shared cores): Turin 2.5D, 1-300 Hz, 2.5-6 min; Turin 3D P2, band <= 60 Hz,
+about 3 min and 6 GB; the 3D 150 Hz band needs about 16 GB and 40 min; the 300 Hz band does not
+fit in less than about 76 GB (README, "Limits").
 
 Examples
 --------
+python scripts/soil_frf.py --site sites/turin.toml --out results/turin/soil_frf
+python scripts/soil_frf.py --site sites/mysite.toml --out results/mysite/soil_frf --workers 2
 python scripts/soil_frf.py --mesh-only
 python scripts/soil_frf.py --mesh-only --site sites/turin.toml --f-max-hz 60 --picture
-python scripts/soil_frf.py --site sites/turin.toml --out results/turin/soil_frf.nc
-
-Without ``--mesh-only`` the FEM sweep (``fem.sweep``) computes the FRF dataset and writes it as
-netCDF (``--out``, a ``coupling.soil_frf.SoilFRF``) and as CSV next to it (same name, ``.csv``).
-Its chunks of frequencies run on Dask (docs/distributed.md): a local cluster of one worker per
-core by default, ``--scheduler ADDRESS|FILE`` for an existing one, ``--workers 0`` in this process.
-The site is checked first (``fem.site_check``), each band's memory included: a band that would not
-fit in ``--memory-limit-gb`` is refused before anything is meshed. Interrupted, it resumes.
 """
 
 from __future__ import annotations
@@ -32,23 +43,29 @@ import sys
 import tomllib
 from pathlib import Path
 
+from coupling._console import configure_logging
+
 import mesh
 
+REPO = Path(__file__).resolve().parent.parent
 logger = logging.getLogger("soil_frf")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0] + " Builds one mesh per frequency band.",
-        epilog="The band limits come from the site's [fem] section: bands_hz (upper edges) and "
-               "frequency_min_hz (lower edge of the first band).",
+        description=__doc__,
+        epilog="The 3D band limits come from the site's [fem] section: bands_hz (upper edges) "
+               "and frequency_min_hz (lower edge of the first band). Every site setting, with its "
+               "unit, is documented in sites/turin.toml.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=Path("sites/turin.toml"),
-                        help="site file (TOML), default: %(default)s")
+    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin.toml",
+                        help="site file (TOML), default: sites/turin.toml")
     parser.add_argument("--out", type=Path, default=None,
-                        help="output directory, default: results/<site name>/mesh")
+                        help="FRF mode: file stem, writes STEM.nc and STEM.csv (default: "
+                             "results/<site name>/soil_frf); --mesh-only: output folder (default: "
+                             "results/<site name>/mesh)")
     parser.add_argument("--mesh-only", action="store_true",
-                        help="build the meshes and write their reports; no FEM solve")
+                        help="3D model: build the band meshes and write their reports; no FEM solve")
     parser.add_argument("--f-max-hz", type=float, nargs="+", default=None,
                         help="mesh for these f_max instead of the site's bands (Hz); each one's "
                              "band starts at the next lower band edge of the site")
@@ -56,20 +73,22 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="save an off-screen picture of each mesh (pyvista)")
     parser.add_argument("--format", choices=("vtu", "msh", "xdmf"), default="vtu",
                         help="mesh file format written next to the report, default: %(default)s")
-    parser.add_argument("--cache-dir", type=Path, default=Path("results/cache/mesh"),
-                        help="mesh cache, default: %(default)s")
+    parser.add_argument("--cache-dir", type=Path, default=REPO / "results" / "cache" / "mesh",
+                        help="3D mesh cache, default: results/cache/mesh")
     parser.add_argument("--threads", type=int, default=1, help="Gmsh threads, default: 1")
-    parser.add_argument("--frf-cache-dir", type=Path, default=Path("results/cache/frf"),
-                        help="FRF cache (content hash of the site; resumes an interrupted "
-                             "sweep), default: %(default)s")
+    parser.add_argument("--frf-cache-dir", type=Path, default=REPO / "results" / "cache" / "frf",
+                        help="FRF cache (content hash of the site's FEM settings; resumes an "
+                             "interrupted 3D sweep), default: results/cache/frf (the cache "
+                             "predict_site.py reads)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS|FILE",
-                        help="FEM sweep on this Dask cluster: scheduler address (tcp://host:8786) or "
+                        help="FRF mode: the sweep on this Dask cluster: scheduler address (tcp://host:8786) or "
                              "scheduler file; default: a local cluster of one worker per core")
     parser.add_argument("--workers", type=int, default=None,
                         help="worker processes of the local cluster (default: one per core); 0: no Dask")
     parser.add_argument("--memory-limit-gb", type=float, default=None,
-                        help="memory a band's solve may use per worker, GB (default: the Dask worker's "
-                             "limit / $METROVIB_MEMORY_LIMIT_GB / 80 %% of the available memory)")
+                        help="3D model: memory a band's solve may use per worker, GB (default: the Dask "
+                             "worker's limit, else $METROVIB_MEMORY_LIMIT_GB, else 80 %% of the "
+                             "available memory)")
     parser.add_argument("--strict", action="store_true", help="site-check warnings are errors")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     return parser.parse_args(argv)
@@ -161,8 +180,8 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose,
+                      fmt="%(asctime)s %(name)s %(levelname)s %(message)s")
     site = tomllib.loads(args.site.read_text())
     name = site.get("name", args.site.stem)
     if args.mesh_only:
@@ -170,12 +189,12 @@ def main(argv=None) -> int:
             from fem.site_check import check_site
 
             check_site(site, base_dir=args.site.parent, source=str(args.site))
-            run_mesh_only(site, args.out or Path("results") / name / "mesh", args)
+            run_mesh_only(site, args.out or REPO / "results" / name / "mesh", args)
         except (ValueError, TypeError) as err:  # a bad site file: say which key, no traceback
             sys.exit(f"soil_frf.py: {args.site}: {err}")
         return 0
     try:
-        run_frf(site, args.out or Path("results") / name / "soil_frf.nc", args)
+        run_frf(site, args.out or REPO / "results" / name / "soil_frf", args)
     except (ValueError, TypeError) as err:
         sys.exit(f"soil_frf.py: {args.site}: {err}")
     return 0

@@ -22,6 +22,8 @@ import logging
 import sys
 from pathlib import Path
 
+from coupling._console import configure_logging
+
 from fem.validation import StokesCase, run_stokes
 
 
@@ -42,11 +44,12 @@ def main(argv=None) -> int:
                         help="radius and length of the study area, m (default: %(default)s)")
     stokes.add_argument("--absorbing-damping-ratio", type=float, default=1.0,
                         help="damping ratio at the outer face of the absorbing zone (default: %(default)s)")
-    stokes.add_argument("--solver", choices=("auto", "pardiso", "amg", "superlu"), default="auto")
+    stokes.add_argument("--solver", choices=("auto", "pardiso", "amg", "superlu"), default="auto",
+                        help="sparse solver, as [fem] solver (default: auto)")
     stokes.add_argument("-v", "--verbose", action="store_true", help="log progress")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose,
+                      fmt="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
         case = StokesCase(frequencies_hz=tuple(args.frequencies_hz), study_radius_m=args.study_radius_m,
                           elements_per_wavelength=args.elements_per_wavelength, element_order=args.order,
