@@ -24,11 +24,21 @@ Coupled solve and spectra
                             eq. 4, eq. 5 (incoherent) and the coherent sum
 
 Site file
-    CouplingSite, load_site the coupling sections of a TOML site file
+    load_site               a TOML site file as a dict (every section)
+    CouplingSite            its coupling sections as typed, frozen dataclasses
+                            (``CouplingSite.from_file(path)``)
+
+Prediction (``docs/api.md``)
+    predict, PredictionResult
+                            the whole chain for a site and a soil dataset, no files written;
+                            ``result.to_dataset()`` (xarray) and ``result.metrics_frame()``
+                            (pandas) give the results in one call each
+    run_prediction          the same, writing data, figures and report.md to a folder
 """
 
 from .coupled import CoupledResult, coupled_matrix, solve_coupled
 from .greens import FullSpace, kelvin_green, stokes_green, stokes_soil_frf
+from .prediction import PredictionResult, predict, run_prediction
 from .psd import force_psd, response_psd, velocity_psd
 from .rail import Pads, Rail, beam_receptance, discrete_support_receptance
 from .roughness import FRARoughness, Roughness, SNCFRoughness, TableRoughness, random_profile
@@ -39,6 +49,7 @@ from .vehicle import Train, Vehicle
 __all__ = [
     "CoupledResult", "coupled_matrix", "solve_coupled",
     "FullSpace", "kelvin_green", "stokes_green", "stokes_soil_frf",
+    "PredictionResult", "predict", "run_prediction",
     "force_psd", "response_psd", "velocity_psd",
     "Pads", "Rail", "beam_receptance", "discrete_support_receptance",
     "FRARoughness", "Roughness", "SNCFRoughness", "TableRoughness", "random_profile",

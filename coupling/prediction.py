@@ -37,7 +37,7 @@ from .measured import VelocityRecord
 from .psd import force_psd, velocity_psd
 from .rail import Pads, Rail
 from .roughness import Roughness
-from .site import CouplingSite, Operation
+from .site import CouplingSite, Operation, load_site
 from .site import Prediction as PredictionSettings
 from .soil_frf import SoilFRF
 from .vehicle import Train, Vehicle
@@ -102,6 +102,14 @@ class PredictionResult:
     def soil(self) -> SoilFRF:
         return self.coupled.soil
 
+    def to_dataset(self):
+        """Everything as one xarray Dataset (`prediction_dataset`; ``prediction.nc`` on disk)."""
+        return prediction_dataset(self)
+
+    def metrics_frame(self):
+        """The scalar metrics per receiver as a pandas DataFrame (`metrics_frame`; ``metrics.csv``)."""
+        return metrics_frame(self)
+
 
 def optional_site_keys() -> tuple[str, ...]:
     """Dotted keys valid in a site although a file may omit them (dataclass defaults)."""
@@ -150,15 +158,16 @@ def passage_at(coupled: CoupledResult, roughness_psd: Callable, settings, receiv
     return timehistory.synthesise_passage(spectra, roughness_psd, settings, t, progress=progress)
 
 
-def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
+def predict(site: dict | str | os.PathLike, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
             duration_s: float | None = None, position_step_m: float = 0.05,
             progress: bool = True) -> PredictionResult:
     """Run the chain for one site on a soil dataset (no files written).
 
     Parameters
     ----------
-    site : dict
-        Parsed site file.
+    site : dict, str or path-like
+        Parsed site file (`load_site`), or the path of a TOML site file (then `base_dir` is its
+        folder).
     soil : SoilFRF
         Invert and receiver receptances.
     base_dir : str or Path, default: "."
@@ -180,6 +189,9 @@ def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
     The receivers are those of ``[[receivers]]`` found in the soil dataset; a site receiver
     missing from it is a warning, and with none the invert line (``"invert"``) is used.
     """
+    if isinstance(site, (str, os.PathLike)):  # a site file: read it, tables relative to it
+        base_dir = Path(site).parent
+        site = load_site(site)
     if not isinstance(soil, SoilFRF):
         raise TypeError(f"soil must be a SoilFRF, got {type(soil).__name__}")
     coupling = CouplingSite.from_site(site, base_dir=base_dir)
@@ -340,7 +352,39 @@ def write_data(prediction: PredictionResult, out_dir, *,
 
 def write_netcdf(path, prediction: PredictionResult, *,
                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None) -> Path:
-    """The prediction as one netCDF4/HDF5 dataset (xarray, h5netcdf engine)."""
+    """The prediction as one netCDF4/HDF5 dataset (xarray, h5netcdf engine): `prediction_dataset`."""
+    ds = prediction_dataset(prediction, measured=measured)
+    path = Path(path)
+    with atomic_path(path) as temporary:
+        ds.to_netcdf(temporary, engine="h5netcdf")
+    return path
+
+
+def metrics_frame(prediction: PredictionResult, *,
+                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None):
+    """The scalar metrics of every receiver (and of a measured record) as a pandas DataFrame.
+
+    One row per record (``"invert_sensor"``, ..., ``"measured"``), the columns of
+    `metrics.VibrationMetrics.summary` with their units (``ppv_mm_s``, ``max_rms_slow_mm_s``,
+    ...): the content of ``metrics.csv``.
+    """
+    import pandas as pd
+
+    rows = {name: prediction.metrics[name].summary() for name in prediction.receivers}
+    if measured is not None:
+        rows["measured"] = measured[1].summary()
+    frame = pd.DataFrame.from_dict(rows, orient="index")
+    frame.index.name = "record"
+    return frame
+
+
+def prediction_dataset(prediction: PredictionResult, *,
+                       measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None):
+    """The prediction as one xarray Dataset (what ``prediction.nc`` holds).
+
+    Forces and PSDs on ``frequency_hz``, histories on ``time_s`` per ``receiver``, band levels on
+    ``band_nominal_hz``; complex values as real and imaginary parts; units in the names.
+    """
     import xarray as xr
 
     p = prediction
@@ -396,10 +440,7 @@ def write_netcdf(path, prediction: PredictionResult, *,
     })
     ds["band_level_db"].attrs["reference_m_s"] = db_ref
     ds["band_level_vdb"].attrs["reference_m_s"] = vdb_ref
-    path = Path(path)
-    with atomic_path(path) as temporary:
-        ds.to_netcdf(temporary, engine="h5netcdf")
-    return path
+    return ds
 
 
 # --------------------------------------------------------------------------- figures, report
