@@ -4,6 +4,14 @@ Each function draws one figure from plain arrays and writes it to ``path``; none
 computes physics. The layouts follow the paper: time histories and spectra of several runs in
 stacked panels with shared axes (Fig. 3 for a parameter study, Fig. 4 for prediction versus
 measurement), third-octave levels as steps over the IEC band edges.
+
+Speed: the main job draws nine figures, and matplotlib's ``bbox_inches="tight"`` lays each out
+twice (one full draw to measure, one to write), with tick-label extents measured on every pass.
+The figures here have fixed margins instead (`_figure`), and legends have fixed places (the
+``"best"`` search tests every line point against every place): the Turin main job's figures went
+from about 16 s to a few seconds (`scripts/bench_main_job.py`). The PNGs carry no software
+version (``metadata={"Software": None}``), so a run rewrites the same bytes whatever the
+matplotlib release.
 """
 
 from __future__ import annotations
@@ -28,19 +36,55 @@ def _pyplot():
     return plt
 
 
+def _figure(figsize, *, left=0.12, right=0.97, bottom=0.11, top=0.91, hspace=0.12, **subplots):
+    """A figure and its axes with fixed margins (no tight-bbox passes; see the module notes).
+
+    A bare `matplotlib.figure.Figure`, not pyplot: nothing to close, no backend to resolve.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    axes = fig.subplots(**subplots)
+    fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, hspace=hspace)
+    return fig, axes
+
+
+def _title(ax, text: str, **kwargs) -> None:
+    """A title at a fixed height: with ``y`` given, matplotlib skips the tick-bbox search that
+    places an automatic title on every draw."""
+    ax.set_title(text, y=1.0, pad=6, **kwargs)
+
+
+def _plain_log_ticks(ax, *, x: bool = True, y: bool = True) -> None:
+    """Decade labels on log axes as plain text (``1e-09``, ``10``) instead of mathtext, and minor
+    ticks at 2 and 5 per decade only: mathtext layout of every tick label was the largest single
+    cost of the figures."""
+    from matplotlib import ticker
+
+    def plain(value, _position):
+        return f"{value:g}" if 1e-3 <= abs(value) < 1e4 else f"{value:.0e}"
+
+    for use, axis in ((x, ax.xaxis), (y, ax.yaxis)):
+        if use and axis.get_scale() == "log":
+            axis.set_major_locator(ticker.LogLocator(base=10.0, numticks=12))
+            axis.set_major_formatter(ticker.FuncFormatter(plain))
+            axis.set_minor_locator(ticker.LogLocator(base=10.0, subs=(2.0, 5.0), numticks=12))
+            axis.set_minor_formatter(ticker.NullFormatter())
+
+
 def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as temporary:
-        fig.savefig(temporary, dpi=120, bbox_inches="tight")
-    _pyplot().close(fig)
-    logger.info("wrote %s", path)
+        fig.savefig(temporary, dpi=120, format="png", metadata={"Software": None})
+    logger.debug("wrote %s", path)
     return path
 
 
 def plot_frfs(path, frequency_hz, curves: Mapping[str, np.ndarray], *, title: str,
-              ylabel: str = "receptance |H| (m/N)") -> Path:
-    """Magnitude and phase of complex FRFs against frequency, log-log.
+              ylabel: str = "receptance |H| (m/N)", phase: str = "wrapped",
+              legend_outside: bool = False) -> Path:
+    """Magnitude (and phase) of complex FRFs against frequency, log-log.
 
     Parameters
     ----------
@@ -48,59 +92,120 @@ def plot_frfs(path, frequency_hz, curves: Mapping[str, np.ndarray], *, title: st
     frequency_hz : array_like, shape (nf,)
     curves : mapping of label to complex ndarray, shape (nf,)
     title, ylabel : str
+    phase : {"wrapped", "unwrapped", "none"}, default: "wrapped"
+        The phase panel: in (-180, 180] deg, unwrapped along frequency (for FRFs whose phase
+        runs over many cycles, e.g. with distance), or no phase panel.
+    legend_outside : bool, default: False
+        Put the legend right of the axes, where it covers no curve (many curves).
     """
-    plt = _pyplot()
-    fig, (ax_mag, ax_phase) = plt.subplots(2, 1, sharex=True, figsize=(7, 6),
-                                           gridspec_kw={"height_ratios": [2, 1]})
+    if phase not in ("wrapped", "unwrapped", "none"):
+        raise ValueError(f"phase must be 'wrapped', 'unwrapped' or 'none', got {phase!r}")
+    right = 0.70 if legend_outside else 0.97
+    width = 9.5 if legend_outside else 7.0
+    if phase == "none":
+        fig, ax_mag = _figure((width, 4.5), right=right)
+        ax_phase = None
+    else:
+        fig, (ax_mag, ax_phase) = _figure((width, 6), right=right, nrows=2, ncols=1, sharex=True,
+                                          gridspec_kw={"height_ratios": [2, 1]}, bottom=0.09,
+                                          top=0.94)
     for label, values in curves.items():
         values = np.asarray(values)
-        ax_mag.loglog(frequency_hz, np.abs(values), label=label)
-        ax_phase.semilogx(frequency_hz, np.degrees(np.angle(values)), label=label)
+        line, = ax_mag.loglog(frequency_hz, np.abs(values), label=label, lw=1.0)
+        if ax_phase is not None:
+            angle = np.angle(values)
+            angle = np.unwrap(angle) if phase == "unwrapped" else angle
+            ax_phase.semilogx(frequency_hz, np.degrees(angle), lw=1.0, color=line.get_color())
     ax_mag.set_ylabel(ylabel)
-    ax_mag.set_title(title)
+    _title(ax_mag, title)
+    _plain_log_ticks(ax_mag)
     ax_mag.grid(True, which="both", alpha=0.3)
-    ax_mag.legend(fontsize="small")
-    ax_phase.set_ylabel("phase (deg)")
-    ax_phase.set_xlabel("frequency (Hz)")
-    ax_phase.set_ylim(-180, 180)
-    ax_phase.grid(True, which="both", alpha=0.3)
+    if legend_outside:
+        ax_mag.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                      borderaxespad=0.0)
+    else:
+        ax_mag.legend(fontsize="small", loc="lower left")
+    bottom_axes = ax_mag if ax_phase is None else ax_phase
+    bottom_axes.set_xlabel("frequency (Hz)")
+    if ax_phase is not None:
+        if phase == "wrapped":
+            ax_phase.set_ylim(-180, 180)
+            ax_phase.set_yticks([-180, -90, 0, 90, 180])
+            ax_phase.set_ylabel("phase (deg)")
+        else:
+            ax_phase.set_ylabel("phase, unwrapped (deg)")
+        ax_phase.grid(True, which="both", alpha=0.3)
+        _plain_log_ticks(ax_phase, y=False)
     return _save(fig, path)
 
 
 def plot_psds(path, frequency_hz, curves: Mapping[str, np.ndarray], *, title: str,
-              ylabel: str) -> Path:
-    """One-sided PSDs against frequency, log-log."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+              ylabel: str, secondary: Mapping[str, np.ndarray] | None = None,
+              secondary_ylabel: str | None = None) -> Path:
+    """One-sided PSDs against frequency, log-log.
+
+    Parameters
+    ----------
+    secondary : mapping of label to ndarray, optional
+        Curves of another unit (e.g. the roughness PSD in m^2/Hz beside forces in N^2/Hz),
+        drawn in a panel of their own below, labelled `secondary_ylabel`.
+    """
+    if secondary:
+        fig, (ax, ax2) = _figure((7, 6.5), nrows=2, ncols=1, sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1]}, bottom=0.08, top=0.94)
+    else:
+        fig, ax = _figure((7, 4.5))
+        ax2 = None
     for label, values in curves.items():
-        ax.loglog(frequency_hz, values, label=label)
-    ax.set_xlabel("frequency (Hz)")
+        ax.loglog(frequency_hz, values, label=label, lw=1.0)
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    _title(ax, title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small", ncol=2)
+    _plain_log_ticks(ax)
+    ax.legend(fontsize="small", ncol=2, loc="lower left")
+    if ax2 is not None:
+        for label, values in secondary.items():
+            ax2.loglog(frequency_hz, values, label=label, lw=1.0, color="0.3")
+        ax2.set_ylabel(secondary_ylabel or "")
+        ax2.grid(True, which="both", alpha=0.3)
+        _plain_log_ticks(ax2)
+        ax2.legend(fontsize="small", loc="lower left")
+    (ax if ax2 is None else ax2).set_xlabel("frequency (Hz)")
     return _save(fig, path)
 
 
 def plot_time_histories(path, series: Sequence[tuple[str, np.ndarray, np.ndarray]], *,
                         title: str, ylabel: str = "vertical velocity (mm/s)",
-                        scale: float = 1e3) -> Path:
-    """Stacked time histories with shared axes (paper Fig. 3a and 4a).
+                        scale: float = 1e3, share_y: bool = True, mark_peak: bool = True,
+                        peak_label: str = "PPV", peak_unit: str = "mm/s") -> Path:
+    """Stacked time histories with a shared time axis (paper Fig. 3a and 4a).
 
     Parameters
     ----------
     series : sequence of (label, time_s, values)
         Values in SI; multiplied by `scale` for display (default m/s to mm/s).
+    share_y : bool, default: True
+        One amplitude axis for all panels (a parameter study); False gives each panel its own,
+        so that a prediction far below a measurement stays visible.
+    mark_peak : bool, default: True
+        Mark the peak ``max |v|`` of each panel and print it as ``peak_label value peak_unit``
+        (the PPV in mm/s for a velocity history).
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(len(series), 1, sharex=True, sharey=True,
-                             figsize=(8, 1.2 + 1.8 * len(series)), squeeze=False)
+    fig, axes = _figure((8, 1.4 + 1.9 * len(series)), nrows=len(series), ncols=1, sharex=True,
+                        sharey=share_y, squeeze=False, top=1 - 0.55 / (1.4 + 1.9 * len(series)),
+                        bottom=0.5 / (1.4 + 1.9 * len(series)), hspace=0.35)
     for ax, (label, t, values) in zip(axes[:, 0], series):
-        ax.plot(t, scale * np.asarray(values), lw=0.6)
+        shown = scale * np.asarray(values)
+        ax.plot(t, shown, lw=0.6)
+        if mark_peak and shown.size:
+            k = int(np.argmax(np.abs(shown)))
+            ax.plot([t[k]], [shown[k]], "o", ms=5, mfc="none", mec="C3")
+            ax.annotate(f"{peak_label} {abs(shown[k]):.3g} {peak_unit}", (t[k], shown[k]), xytext=(6, 0),
+                        textcoords="offset points", color="C3", fontsize="small", va="center")
         ax.set_ylabel(ylabel, fontsize="small")
-        ax.set_title(label, fontsize="small", loc="left")
+        _title(ax, label, fontsize="small", loc="left")
         ax.grid(True, alpha=0.3)
-    axes[0, 0].figure.suptitle(title)
+    fig.suptitle(title)
     axes[-1, 0].set_xlabel("time (s)")
     return _save(fig, path)
 
@@ -108,27 +213,42 @@ def plot_time_histories(path, series: Sequence[tuple[str, np.ndarray, np.ndarray
 def plot_spectra(path, series: Sequence[tuple[str, np.ndarray, np.ndarray]], *, title: str,
                  ylabel: str = "velocity amplitude (mm/s)", scale: float = 1e3,
                  f_max_hz: float | None = None) -> Path:
-    """Overlaid amplitude spectra (paper Fig. 3b and 4b)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    """Overlaid amplitude spectra on log axes (paper Fig. 3b and 4b).
+
+    The frequency axis starts at the first non-zero bin; bins whose amplitude is zero (outside
+    the synthesised band) are left out, since a log axis cannot show them.
+    """
+    fig, ax = _figure((8, 4.5))
+    lowest = np.inf
     for label, f, values in series:
-        ax.plot(f, scale * np.asarray(values), lw=0.7, label=label)
+        f, shown = np.asarray(f, float), scale * np.asarray(values, float)
+        keep = (f > 0) & (shown > 0)
+        if f_max_hz is not None:
+            keep &= f <= f_max_hz
+        if keep.any():
+            lowest = min(lowest, f[keep][0])
+        ax.loglog(f[keep], shown[keep], lw=0.7, label=label)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    if f_max_hz is not None:
-        ax.set_xlim(0, f_max_hz)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    _title(ax, title)
+    if f_max_hz is not None and np.isfinite(lowest):
+        ax.set_xlim(lowest, f_max_hz)
+    ax.grid(True, which="both", alpha=0.3)
+    _plain_log_ticks(ax)
+    ax.legend(fontsize="small", loc="lower left")
     return _save(fig, path)
 
 
 def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, title: str,
-                     ylabel: str = "velocity level (dB re 1e-9 m/s)") -> Path:
-    """One-third-octave band levels as grouped bars over the nominal band centres."""
-    plt = _pyplot()
+                     ylabel: str = "velocity level (dB re 1e-9 m/s)",
+                     vdb_axis: bool = False) -> Path:
+    """One-third-octave band levels as grouped bars over the nominal band centres.
+
+    With `vdb_axis` the levels are in dB re 1e-9 m/s and a right-hand axis reads them in VdB
+    re 2.54e-8 m/s (1e-6 in/s): ``VdB = dB - 20 log10(2.54e-8 / 1e-9) = dB - 28.1``.
+    """
     nominal = np.asarray(nominal_hz)
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    fig, ax = _figure((9, 4.5), bottom=0.17, right=0.90 if vdb_axis else 0.97)
     width = 0.8 / max(1, len(series))
     x = np.arange(nominal.size)
     for k, (label, levels) in enumerate(series.items()):
@@ -136,12 +256,18 @@ def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, titl
     ax.set_xticks(x, [f"{f:g}" for f in nominal], rotation=90, fontsize="small")
     ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    _title(ax, title)
     finite = np.concatenate([np.asarray(v)[np.isfinite(v)] for v in series.values()])
     if finite.size:
         ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 5)
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper left")
+    if vdb_axis:
+        from .metrics import REFERENCE_VELOCITY_DB_M_S, REFERENCE_VELOCITY_VDB_M_S
+
+        offset = 20 * np.log10(REFERENCE_VELOCITY_VDB_M_S / REFERENCE_VELOCITY_DB_M_S)
+        vdb = ax.secondary_yaxis("right", functions=(lambda db: db - offset, lambda v: v + offset))
+        vdb.set_ylabel("velocity level (VdB re 2.54e-8 m/s)")
     return _save(fig, path)
 
 
@@ -153,15 +279,14 @@ def plot_running_rms(path, series: Sequence[tuple[str, np.ndarray, np.ndarray, n
     ----------
     series : sequence of (label, time_s, slow_m_s, fast_m_s)
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = _figure((8, 4), bottom=0.12)
     for label, t, slow, fast in series:
         line, = ax.plot(t, 1e3 * np.asarray(slow), label=f"{label}, slow (1 s)")
         ax.plot(t, 1e3 * np.asarray(fast), lw=0.6, ls="--", color=line.get_color(),
                 label=f"{label}, fast (0.125 s)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("running RMS velocity (mm/s)")
-    ax.set_title(title)
+    _title(ax, title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper right")
     return _save(fig, path)

@@ -455,18 +455,23 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     p, f = prediction, prediction.frequency_hz
     receiver = p.receivers[0]
     figs = []
-    wheel = p.coupling.train.vehicle.wheel_receptance(f)
-    figs.append(("Vehicle receptance at the leading wheel (tyre excluded)", plots.plot_frfs(
-        out / "vehicle_frf.png", f, {"H_v11 (leading axle)": wheel[:, 0, 0],
-                                     "H_v12 (same car, other axle)": wheel[:, 0, 1]},
-        title="Vehicle receptance")))
+    # The closed-form models on a fine grid of their own: the solve grid (1 Hz) misses the
+    # 1.08 Hz bounce and 1.43 Hz pitch modes of the car body; 0.2 % steps resolve them.
+    fine = np.geomspace(min(0.5, float(f[0])), float(f[-1]), 2400)
+    wheel = p.coupling.train.vehicle.wheel_receptance(fine)
+    figs.append(("Vehicle receptance at the leading wheel (tyre excluded), on a fine frequency grid "
+                 "of its own (body bounce and pitch near 1.1 and 1.4 Hz, wheel hop near 13 Hz)",
+                 plots.plot_frfs(out / "vehicle_frf.png", fine,
+                                 {"H_v11 (leading axle)": wheel[:, 0, 0],
+                                  "H_v12 (same car, other axle)": wheel[:, 0, 1]},
+                                 title="Vehicle receptance (fine frequency grid)")))
     rail, pads = p.coupling.rail, p.coupling.pads
     figs.append(("Free rail and rail on continuous support, point receptance", plots.plot_frfs(
-        out / "rail_frf.png", f, {
-            "free rail, x = 0": rail.free_receptance(f, 0.0),
-            "free rail, x = 1 m": rail.free_receptance(f, 1.0),
+        out / "rail_frf.png", fine, {
+            "free rail, x = 0": rail.free_receptance(fine, 0.0),
+            "free rail, x = 1 m": rail.free_receptance(fine, 1.0),
             "on continuous pads, x = 0": rail.continuous_support_receptance(
-                f, 0.0, pads.support_per_length_n_m2(f))},
+                fine, 0.0, pads.support_per_length_n_m2(fine))},
         title="Rail receptance")))
     soil = p.soil
     distances = [d for d in (0.0, 1.0, 2.0, 5.0, 10.0, 20.0) if d <= soil.max_distance_m]
@@ -475,17 +480,20 @@ def write_figures(prediction: PredictionResult, out_dir, *,
         curves.update({f"{receiver}, d = {d:g} m": soil.receiver_at(receiver, f, d)
                        for d in distances[:3]})
     figs.append((f"Soil/tunnel receptances ({soil.attrs.get('model', '?')} model)",
-                 plots.plot_frfs(out / "soil_frf.png", f, curves, title="Soil receptance")))
+                 plots.plot_frfs(out / "soil_frf.png", f, curves, title="Soil receptance",
+                                 phase="unwrapped", legend_outside=True)))
     pad_psd = force_psd(p.coupled.pad_force_n_per_m, p.roughness_psd_m2_hz)
     centre = np.argsort(np.abs(p.coupled.pad_position_m))[:1]
     wheel_psd = force_psd(p.coupled.wheel_force_n_per_m, p.roughness_psd_m2_hz)
-    figs.append(("Force PSDs (eq. 4)", plots.plot_psds(
+    figs.append(("Force PSDs (eq. 4) for the site's roughness, and the roughness PSD", plots.plot_psds(
         out / "force_psd.png", f, {
             "leading wheel": wheel_psd[:, 0],
             f"pad at {p.coupled.pad_position_m[centre[0]]:g} m": pad_psd[:, centre[0]],
-            "sum over pads": pad_psd.sum(axis=1),
-            "roughness G_D (m^2/Hz)": p.roughness_psd_m2_hz},
-        title="Force PSDs per unit roughness PSD", ylabel="PSD (N^2/Hz; roughness m^2/Hz)")))
+            "sum over pads": pad_psd.sum(axis=1)},
+        title=f"Force PSDs (eq. 4) from the site's roughness at {p.settings.speed_m_s:g} m/s",
+        ylabel="force PSD (N^2/Hz)",
+        secondary={"roughness G_D": p.roughness_psd_m2_hz},
+        secondary_ylabel="roughness PSD (m^2/Hz)")))
     figs.append((f"Velocity PSD at {receiver}, eq. 5 (incoherent) and the coherent sum",
                  plots.plot_psds(out / "response_psd.png", f, {
                      kind: velocity_psd(f, p.displacement_psd_m2_hz[receiver, kind])
@@ -510,14 +518,16 @@ def write_figures(prediction: PredictionResult, out_dir, *,
         levels["measured"] = m.bands.level_db
         rms.append(("measured", series[-1][1], m.running_rms_slow_m_s, m.running_rms_fast_m_s))
     title = "Prediction" + (" and measurement" if measured is not None else "")
-    figs.append(("Vertical velocity time history (paper Fig. 4a)", plots.plot_time_histories(
-        out / "velocity_time_history.png", series, title=f"{title}: vertical velocity")))
+    figs.append(("Vertical velocity time history (paper Fig. 4a), peak (PPV) marked",
+                 plots.plot_time_histories(out / "velocity_time_history.png", series,
+                                           title=f"{title}: vertical velocity",
+                                           share_y=measured is None)))
     figs.append(("Velocity amplitude spectrum (paper Fig. 4b)", plots.plot_spectra(
         out / "velocity_spectrum.png", spectra, title=f"{title}: velocity spectrum",
         f_max_hz=float(f[-1]))))
     figs.append(("One-third-octave velocity levels", plots.plot_band_levels(
         out / "third_octave_levels.png", p.metrics[receiver].bands.nominal_hz, levels,
-        title=f"{title}: one-third-octave band levels (record averages)")))
+        title=f"{title}: one-third-octave band levels (record averages)", vdb_axis=True)))
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
     for hook in hooks:

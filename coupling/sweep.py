@@ -332,10 +332,10 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
         figs.append(("One-third-octave levels", plots.plot_band_levels(
             out / "sweep_third_octave_levels.png", bands.nominal_hz,
             dict(zip(labels, levels)), title=f"{receiver}: band levels")))
-        figs.append((f"Insertion gain against {labels[0]}", plots.plot_band_levels(
+        figs.append((f"Level change against {labels[0]}", plots.plot_band_levels(
             out / "sweep_insertion_gain.png", bands.nominal_hz, dict(zip(labels[1:], gains[1:])),
-            title=f"Insertion gain against {labels[0]} (positive: more vibration)",
-            ylabel="insertion gain (dB)")))
+            title=f"Level change per band against {labels[0]} (positive: more vibration)",
+            ylabel="level change L - L_0 (dB)")))
     report = _sweep_report(out, study, results, receiver, levels, figs)
     write_manifest(out, [out / name for name in ("band_levels.csv", "insertion_gain.csv", "sweep.csv")]
                    + [path for _, path in figs] + [report])
