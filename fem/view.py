@@ -1,10 +1,14 @@
 """A 3D view of the quarter model coloured by the response to the unit pad load at one frequency.
 
-`response_field` solves the 3D model of a site at one frequency (the mesh of the band that holds
-it, the site's damping and solver, the unit vertical load spread over the pad footprint) and
-returns the vertical displacement amplitude at the mesh nodes; `save_response_picture` renders it
-off-screen with pyvista (imported only here) on the boundary of the quarter model: the symmetry
-faces show the field in the soil, the inner lining surface the field at the invert.
+`response_displacement` solves the 3D model of a site at chosen frequencies of one band (the mesh
+of the band that holds them, the site's damping and solver, the unit vertical load spread over
+the pad footprint) and returns the complex displacement at the mesh vertices; `response_field`
+is its vertical amplitude at one frequency. `save_response_picture` renders that off-screen with
+pyvista (imported only here) on the boundary of the quarter model: the symmetry faces show the
+field in the soil, the inner lining surface the field at the invert. `write_response_file`
+writes the fields for ParaView through meshio (``.vtu``, or ``.xdmf``): per frequency the
+amplitude and phase of each displacement component and the vertical level in dB, with the
+mesh's cell fields (material, absorbing depth, region).
 
 The solve costs one factorisation of the band's operator (minutes and a few GB for the Turin
 60 Hz band: `docs/fem.md`), so the main job draws this view only on request
@@ -22,9 +26,69 @@ from .loads import footprint_load
 from .model import HarmonicModel
 from .settings import FemSettings
 
-__all__ = ["response_field", "save_response_picture"]
+__all__ = ["response_displacement", "response_field", "save_response_picture",
+           "write_response_file"]
 
 logger = logging.getLogger(__name__)
+
+
+def response_displacement(site: dict, frequencies_hz, *,
+                          mesh_cache_dir: str | Path | None = None):
+    """The site's 3D mesh and the complex displacement (m/N) at its vertices, per frequency.
+
+    Parameters
+    ----------
+    site : dict
+        The parsed site file.
+    frequencies_hz : float or sequence of float
+        Frequencies (Hz) inside the site's ``[fem]`` range and in one of its bands (one mesh).
+    mesh_cache_dir : str or Path, optional
+        Passed to ``mesh.build`` (default: the mesh package's own cache).
+
+    Returns
+    -------
+    (TunnelMesh, ndarray)
+        The mesh and ``u`` of shape ``(nf, nvertices, 3)``, FEM axes (x, y up, z), per newton of
+        downward force: one factorisation per frequency.
+    """
+    import mesh as mesh_pkg
+
+    settings = FemSettings.from_site(site)
+    frequencies = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
+    if frequencies.ndim != 1 or frequencies.size == 0:
+        raise ValueError(f"frequencies_hz must be one frequency or a list of them (Hz), got {frequencies_hz!r}")
+    for f in frequencies:
+        if not settings.frequency_min_hz <= f <= settings.frequency_max_hz:
+            raise ValueError(f"frequency_hz must lie in the site's [fem] range [{settings.frequency_min_hz:g}, "
+                             f"{settings.frequency_max_hz:g}] Hz, got {f:g}")
+    # The mesh of the sweep's band that holds the frequencies (same f_max and lowest frequency,
+    # so the same mesh-cache entry as `fem.sweep`).
+    bands = [(e, m) for e, m in settings.bands()]
+    chosen = {next(i for i, (e, _) in enumerate(bands) if f <= e + 1e-9) for f in frequencies}
+    if len(chosen) != 1:
+        edges = ", ".join(f"{e:g}" for e, _ in bands)
+        raise ValueError(f"frequencies_hz {frequencies.tolist()} fall in {len(chosen)} [fem] bands (upper "
+                         f"edges {edges} Hz); each band has its own mesh: choose frequencies of one band")
+    edge, members = bands[chosen.pop()]
+    lower = min(float(frequencies.min()), float(members[0]))
+    domain = mesh_pkg.TunnelDomain.from_site(site)
+    mesh_settings = mesh_pkg.MeshSettings.from_site(site)
+    tm = mesh_pkg.build(domain, float(edge), settings=mesh_settings, band_min_hz=lower,
+                        **({} if mesh_cache_dir is None else {"cache_dir": mesh_cache_dir}))
+    model = HarmonicModel.from_mesh(tm, order=mesh_settings.element_order, damping=settings.damping_model,
+                                    solver=settings.solver, precision=settings.precision)
+    out = np.empty((frequencies.size, tm.skfem.nvertices, 3), dtype=complex)
+    try:
+        load = footprint_load(tm.skfem, model.element, model.dofs, tm.boundaries["footprint"])
+        for i, f in enumerate(frequencies):
+            u = model.solve(float(f), load)
+            for c in range(3):
+                out[i, :, c] = u[model.dofs.nodal_dofs[c]]
+            logger.info("3D view: %g Hz on %d nodes, max |u_y| %.3g m/N", f, tm.skfem.nvertices,
+                        np.abs(out[i, :, 1]).max())
+    finally:
+        model.close()
+    return tm, out
 
 
 def response_field(site: dict, frequency_hz: float, *, mesh_cache_dir: str | Path | None = None):
@@ -44,31 +108,54 @@ def response_field(site: dict, frequency_hz: float, *, mesh_cache_dir: str | Pat
     (TunnelMesh, ndarray)
         The mesh and ``|u_y|`` per newton of downward force at its vertices.
     """
-    import mesh as mesh_pkg
+    tm, u = response_displacement(site, float(frequency_hz), mesh_cache_dir=mesh_cache_dir)
+    return tm, np.abs(u[0, :, 1])
 
-    settings = FemSettings.from_site(site)
-    f = float(frequency_hz)
-    if not settings.frequency_min_hz <= f <= settings.frequency_max_hz:
-        raise ValueError(f"frequency_hz must lie in the site's [fem] range [{settings.frequency_min_hz:g}, "
-                         f"{settings.frequency_max_hz:g}] Hz, got {frequency_hz!r}")
-    # The mesh of the sweep's band that holds f (same f_max and lowest frequency, so the same
-    # mesh-cache entry as `fem.sweep`).
-    edge, members = next((e, m) for e, m in settings.bands() if f <= e + 1e-9)
-    lower = min(f, float(members[0]))
-    domain = mesh_pkg.TunnelDomain.from_site(site)
-    mesh_settings = mesh_pkg.MeshSettings.from_site(site)
-    tm = mesh_pkg.build(domain, float(edge), settings=mesh_settings, band_min_hz=lower,
-                        **({} if mesh_cache_dir is None else {"cache_dir": mesh_cache_dir}))
-    model = HarmonicModel.from_mesh(tm, order=mesh_settings.element_order, damping=settings.damping_model,
-                                    solver=settings.solver, precision=settings.precision)
-    try:
-        load = footprint_load(tm.skfem, model.element, model.dofs, tm.boundaries["footprint"])
-        u = model.solve(f, load)
-    finally:
-        model.close()
-    uy = np.abs(u[model.dofs.nodal_dofs[1]])
-    logger.info("3D view: %g Hz on %d nodes, max |u_y| %.3g m/N", f, uy.size, uy.max())
-    return tm, uy
+
+def write_response_file(tm, frequencies_hz, displacement_m_per_n: np.ndarray, path: str | Path) -> Path:
+    """Write the response fields on the 3D mesh for ParaView (meshio; ``.vtu`` or ``.xdmf``).
+
+    Point fields per frequency ``F`` (formatted ``%g``): ``u_amplitude_m_per_n_FHz`` and
+    ``u_phase_deg_FHz`` (3 components each, FEM axes x, y up, z; phase of ``exp(+i omega t)``),
+    and ``u_y_level_db_re_1m_per_n_FHz``; the mesh's cell fields ``material``,
+    ``absorbing_depth_m`` and ``region`` (`mesh.export`).
+
+    Parameters
+    ----------
+    tm : TunnelMesh
+    frequencies_hz : sequence of float, length nf
+    displacement_m_per_n : complex ndarray, shape (nf, nvertices, 3)
+        As from `response_displacement`.
+    path : str or Path
+        Output file; the suffix chooses the format.
+
+    Returns
+    -------
+    Path
+    """
+    import meshio
+
+    from mesh.export import to_meshio
+
+    path = Path(path)
+    if path.suffix not in (".vtu", ".xdmf"):
+        raise ValueError(f"path suffix {path.suffix!r} is invalid for a response file: use .vtu or .xdmf")
+    frequencies = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
+    u = np.asarray(displacement_m_per_n)
+    expected = (frequencies.size, tm.skfem.nvertices, 3)
+    if u.shape != expected:
+        raise ValueError(f"displacement_m_per_n must have shape {expected} (frequencies, vertices, "
+                         f"components), got {u.shape}")
+    out = to_meshio(tm)
+    for f, field in zip(frequencies, u):
+        tag = f"{f:g}Hz"
+        out.point_data[f"u_amplitude_m_per_n_{tag}"] = np.abs(field)
+        out.point_data[f"u_phase_deg_{tag}"] = np.degrees(np.angle(field))
+        out.point_data[f"u_y_level_db_re_1m_per_n_{tag}"] = 20 * np.log10(
+            np.maximum(np.abs(field[:, 1]), 1e-30))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meshio.write(path, out, file_format={".vtu": "vtu", ".xdmf": "xdmf"}[path.suffix])
+    return path
 
 
 def save_response_picture(tm, amplitude_m_per_n: np.ndarray, frequency_hz: float, path: str | Path, *,

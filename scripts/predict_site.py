@@ -57,15 +57,18 @@ FIGURE_HOOKS: list = []
 
 def view_3d_hook(site: dict, frequency_hz: float):
     """A figure hook drawing the site's 3D mesh coloured by the response to a unit pad load at
-    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band)."""
+    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band), and writing
+    the field for ParaView as ``response_3d.vtu`` beside the picture."""
 
     def hook(result, out_dir):
-        from fem.view import response_field, save_response_picture
+        from fem.view import response_displacement, save_response_picture, write_response_file
 
-        tm, amplitude = response_field(site, frequency_hz)
-        path = save_response_picture(tm, amplitude, frequency_hz, Path(out_dir) / "response_3d.png")
-        return [(f"3D FEM mesh coloured by the vertical receptance to a unit pad load, {frequency_hz:g} Hz",
-                 path)]
+        tm, u = response_displacement(site, frequency_hz)
+        data = write_response_file(tm, [frequency_hz], u, Path(out_dir) / "response_3d.vtu")
+        print(f"3D response field for ParaView: {data}")
+        path = save_response_picture(tm, abs(u[0, :, 1]), frequency_hz, Path(out_dir) / "response_3d.png")
+        return [(f"3D FEM mesh coloured by the vertical receptance to a unit pad load, {frequency_hz:g} Hz "
+                 f"(the field for ParaView: {data.name})", path)]
 
     return hook
 
@@ -123,7 +126,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-figures", action="store_true", help="write data and report only")
     parser.add_argument("--view-3d-hz", type=float, default=None, metavar="F_HZ",
                         help="also draw the 3D FEM mesh coloured by the response to a unit pad load "
-                             "at this frequency (one 3D solve: minutes and several GB)")
+                             "at this frequency, OUT/response_3d.png, and write the field for ParaView, "
+                             "OUT/response_3d.vtu (amplitude and phase of u; one 3D solve: minutes and "
+                             "several GB)")
     parser.add_argument("--save-soil", type=Path, default=None,
                         help="also write the soil FRF dataset used: FILE.csv (invert receptances) or "
                              "FILE.nc (netCDF, with receivers)")

@@ -45,3 +45,24 @@ def test_frequency_outside_the_site_range_is_named(field):
     site, *_ = field
     with pytest.raises(ValueError, match=r"frequency_hz must lie in the site's \[fem\] range \[20, 60\] Hz"):
         response_field(site, 100.0)
+
+
+def test_response_file_for_paraview_holds_amplitude_and_phase(field, tmp_path):
+    import meshio
+
+    from fem.view import response_displacement, write_response_file
+
+    site, tm, amplitude = field
+    tm2, u = response_displacement(site, [20.0, 30.0], mesh_cache_dir=tmp_path / "mesh")
+    assert u.shape == (2, tm2.skfem.nvertices, 3)
+    # the one-frequency amplitude is the vertical component of the field
+    np.testing.assert_allclose(np.abs(u[0, :, 1]), amplitude, rtol=1e-8, atol=1e-8 * amplitude.max())
+    path = write_response_file(tm2, [20.0, 30.0], u, tmp_path / "response.vtu")
+    back = meshio.read(path)
+    np.testing.assert_allclose(back.point_data["u_amplitude_m_per_n_30Hz"], np.abs(u[1]), rtol=1e-12)
+    np.testing.assert_allclose(np.radians(back.point_data["u_phase_deg_20Hz"]), np.angle(u[0]), atol=1e-9)
+    assert "material" in back.cell_data
+    with pytest.raises(ValueError, match="shape"):
+        write_response_file(tm2, [20.0], u, tmp_path / "bad.vtu")
+    with pytest.raises(ValueError, match="bands"):
+        response_displacement(site, [20.0, 50.0])
