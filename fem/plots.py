@@ -18,39 +18,66 @@ def _pyplot():
     return plt
 
 
-def plot_mesh_convergence(path: str | Path, *, distance_m: np.ndarray, frequency_hz: np.ndarray,
-                          levels: list[dict]) -> None:
-    """Invert receptance magnitude vs distance per level and frequency, and error vs dofs.
+def plot_mesh_convergence(path: str | Path, *, frequency_hz: np.ndarray, levels: list[dict],
+                          default_size_factor: float, order: np.ndarray,
+                          budget: dict[str, np.ndarray] | None = None, title: str = "") -> None:
+    """Error against size factor per frequency, and the error budget of the default level.
 
     Parameters
     ----------
     path : str or Path
         Output image.
-    distance_m : (nd,) ndarray
     frequency_hz : (nf,) ndarray
     levels : list of dict
-        Each with ``label``, ``dofs``, ``invert`` (nf, nd) complex and ``error`` (nf,) relative
-        to the finest level (NaN for the finest itself).
+        Each with ``size_factor``, ``dofs`` and ``error`` (nf,): the largest relative error of
+        the level's FRF lines against the (extrapolated) reference.
+    default_size_factor : float
+        The default level, marked.
+    order : (nf,) ndarray
+        Observed orders (NaN where none); the median is drawn as a reference slope, with slope 2.
+    budget : dict of name to (nf,) ndarray, optional
+        Error sources of the default level against frequency (mesh, wavenumber sampling, PML).
+    title : str
     """
-    plt = _pyplot()
-    nf = len(frequency_hz)
-    fig, axes = plt.subplots(1, nf + 1, figsize=(4.2 * (nf + 1), 3.6), constrained_layout=True)
+    from matplotlib.figure import Figure
+
+    panels = 2 if budget else 1
+    fig = Figure(figsize=(6.2 * panels, 4.8))
+    axes = np.atleast_1d(fig.subplots(1, panels))
+    fig.subplots_adjust(left=0.08 if panels == 2 else 0.14, right=0.98, bottom=0.13, top=0.84, wspace=0.28)
+    ax = axes[0]
+    h = np.array([lv["size_factor"] for lv in levels], dtype=float)
     for i, f in enumerate(frequency_hz):
-        ax = axes[i]
-        for level in levels:
-            ax.semilogy(distance_m, np.abs(level["invert"][i]), label=level["label"])
-        ax.set(title=f"{f:g} Hz", xlabel="distance along the invert (m)", ylabel="|H| (m/N)")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7)
-    ax = axes[-1]
-    coarse = [lv for lv in levels if np.all(np.isfinite(lv["error"]))]
-    for i, f in enumerate(frequency_hz):
-        ax.loglog([lv["dofs"] for lv in coarse], [lv["error"][i] for lv in coarse], "o-", label=f"{f:g} Hz")
-    ax.set(title="difference to the finest level", xlabel="free dofs", ylabel="max |H - H_finest| / max |H_finest|")
+        error = np.array([lv["error"][i] for lv in levels], dtype=float)
+        shown = error > 0
+        ax.loglog(h[shown], error[shown], "o-", ms=4, label=f"{f:g} Hz")
+    finite = np.array([lv["error"] for lv in levels], dtype=float)
+    finite = finite[np.isfinite(finite) & (finite > 0)]
+    if finite.size:
+        anchor_h, anchor_e = h.max(), float(np.nanmax(finite))
+        slopes = [2.0] + ([float(np.nanmedian(order))] if np.any(np.isfinite(order)) else [])
+        grid = np.array([h.min(), h.max()])
+        for slope, style in zip(slopes, (":", "--")):
+            ax.loglog(grid, anchor_e * (grid / anchor_h) ** slope, style, color="0.3", lw=1,
+                      label=f"slope {slope:.2g}" + (" (observed median)" if style == "--" else ""))
+    ax.axvline(default_size_factor, color="C3", lw=1.2, ls="-.", label=f"default level ({default_size_factor:g})")
+    ax.invert_xaxis()
+    ax.set_xlabel("size factor h (smaller is finer)")
+    ax.set_ylabel("max |H - H_ref| / max |H_ref| (over lines)")
+    ax.set_title("error against the extrapolated reference", y=1.0, pad=6)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    ax.legend(fontsize="small", loc="lower left")
+    if budget:
+        ax = axes[1]
+        for name, values in budget.items():
+            ax.loglog(frequency_hz, np.maximum(np.asarray(values, float), 1e-12), "o-", ms=4, label=name)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("relative error of the default level")
+        ax.set_title("what limits the default: mesh, wavenumber sampling, PML", y=1.0, pad=6)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small", loc="upper left")
+    fig.suptitle(title, fontsize="medium")
+    fig.savefig(path, dpi=120, metadata={"Software": None})
 
 
 def plot_cross_check(frf3, frf25, study_length_m: float, path: str | Path,

@@ -1,33 +1,49 @@
-"""Mesh convergence of the invert FRFs around a site's default mesh, with the cost of each level.
+"""Mesh convergence of the soil FRFs around a site's default mesh, with the cost of each level.
 
 The soil model is the site's ``[fem] model`` (``--model`` overrides it). Each level rebuilds the
-mesh with its element sizes scaled by a size factor (``--size-factors``, smaller is finer), solves
-at ``--frequencies-hz`` and compares the footprint-averaged invert receptance along the invert
-line with the finest level: ``max_d |H(d) - H_finest(d)| / max_d |H_finest(d)|``. Writes
-``convergence.csv`` (units in the headers), ``convergence.png`` and prints the table.
+mesh with its element sizes scaled by a size factor ``h`` (``--size-factors``, smaller is finer)
+and solves at ``--frequencies-hz`` (default: f_max / 8, f_max / 4, f_max / 2 and f_max, so that
+the band is spanned up to its top). Every FRF line of the dataset is compared, complex: the
+footprint-averaged invert receptance along the invert and each receiver of ``[[receivers]]``
+(the error of a level is the largest over the lines of ``max_d |H(d) - H_ref(d)| / max_d
+|H_ref(d)|``).
 
-``fem3d``: the band mesh (f_max = ``--f-max-hz``) with the Gmsh target size scaled (the site's
-``[mesh] size_factor`` is the default level), distances 0 to the study length. Cost per level:
-tetrahedra, free dofs, assembly, solver analysis and per-frequency time, PARDISO's memory
-estimate and the process's peak memory so far.
+The reference is Richardson-extrapolated: from the three finest levels the observed order ``p``
+solves ``|H_1 - H_2| / |H_2 - H_3| = (h_1^p - h_2^p) / (h_2^p - h_3^p)`` per frequency, and
+``H_ref = H_3 + (H_3 - H_2) / ((h_2 / h_3)^p - 1)``. Where the three levels do not converge
+monotonically (no order in 0.5-8), the finest level is the reference and the table says so.
 
-``fem2.5d``: one band (0, f_max] (mesh sized for f_max, PML stretched for the lowest frequency
-compared), with every element size of the cross-section scaled by the factor (1 = the defaults
-of ``Fem25dSettings``): node spacing per S wavelength, the largest element and the grading;
+``fem3d``: the band mesh (f_max = ``--f-max-hz``, default the site's first ``[fem] bands_hz``
+edge) with the Gmsh target size scaled (the site's ``[mesh] size_factor`` is the default level),
+distances 0 to the study length. Cost per level: tetrahedra, free dofs, assembly, solver analysis
+and per-frequency time, PARDISO's memory estimate and the process's peak memory so far.
+
+``fem2.5d``: one band (0, f_max] (default f_max: the site's ``[fem] frequency_max_hz``), with
+every element size of the cross-section scaled by the factor (1 = the defaults of
+``Fem25dSettings``): node spacing per S wavelength, the largest element and the grading;
 elements through the lining, across the half footprint and through the PML are the defaults
 divided by the factor, to the nearest integer. Wavenumber sampling, reduced-basis solver and
 distance step are those of the site's 2.5D job (`fem.soil_model`) at every level, so only the
-mesh changes. Distances 0 to ``--max-distance-m``; since the FRFs fall by two decades over
-20 m, the CSV adds the pointwise error ``max_d |H(d) - H_finest(d)| / |H_finest(d)|``, which
-weighs the far invert as much as the driving point. Cost per level: triangles, unknowns, set-up
-(mesh, assembly, analysis), seconds per frequency, wavenumbers and factorisations per frequency,
-peak memory of the process so far.
+mesh changes. Two more runs on the default mesh vary what the mesh does not: the wavenumber
+sampling (every step halved and the range to 1.5 x k_max) and the PML (1.5 x thicker, at the
+same element size, stretched 1.5 x further). Their differences to the default run, beside the
+mesh error of the default against the extrapolated reference, say which of the three limits the
+accuracy at each frequency. Distances 0 to ``--max-distance-m``; the CSV adds the pointwise
+error ``max_d |H(d) - H_ref(d)| / |H_ref(d)|``, which weighs the far invert as much as the
+driving point. Cost per level: triangles, unknowns, set-up (mesh, assembly, analysis), seconds
+per frequency, wavenumbers and factorisations per frequency, peak memory of the process so far.
+
+Writes ``convergence.csv`` (one row per level, units in the headers), ``accuracy.csv`` (one row
+per frequency: observed order, the default level's error against the reference and, for 2.5D,
+the sampling and PML differences and which limits), ``convergence.png`` (error against size
+factor with reference slopes and the default level marked; the error budget of the default
+against frequency) and prints the tables.
 
 Example
 -------
-python scripts/mesh_convergence.py --model fem3d --out results/turin/convergence
-python scripts/mesh_convergence.py --model fem3d --f-max-hz 30 --frequencies-hz 10 25 --size-factors 1.2 0.9 0.57
+python scripts/mesh_convergence.py --model fem2.5d --out results/turin/convergence_25d
 python scripts/mesh_convergence.py --model fem2.5d --f-max-hz 60 --frequencies-hz 20 40 60 --size-factors 2 1.5 1 0.75 0.5
+python scripts/mesh_convergence.py --model fem3d --f-max-hz 30 --frequencies-hz 10 20 30 --size-factors 1.2 0.9 0.7 0.57
 """
 
 from __future__ import annotations
@@ -44,12 +60,116 @@ import tomllib
 from dataclasses import replace
 from pathlib import Path
 
-from coupling._console import configure_logging
-
 import numpy as np
+
+from coupling._console import configure_logging
 
 #: Default levels of the 2.5D study, multiples of the default element sizes (coarse to fine).
 SIZE_FACTORS_25D = (2.0, 1.5, 1.0, 0.75, 0.5)
+
+
+def observed_order(h: np.ndarray, lines: np.ndarray) -> np.ndarray:
+    """Observed convergence order per frequency from the three finest levels.
+
+    Parameters
+    ----------
+    h : (nl,) array, coarse to fine
+        Size factors of the levels.
+    lines : (nl, nf, ...) complex array
+        The FRFs of each level.
+
+    Returns
+    -------
+    (nf,) ndarray
+        ``p`` with ``|H_1 - H_2| / |H_2 - H_3| = (h_1^p - h_2^p) / (h_2^p - h_3^p)`` (max norms
+        over the trailing axes), solved by bisection on [0.5, 8]; NaN where the ratio lies
+        outside that range (the levels do not converge monotonically there).
+    """
+    h1, h2, h3 = (float(x) for x in h[-3:])
+    a, b, c = lines[-3], lines[-2], lines[-1]
+    axes = tuple(range(1, a.ndim))
+    ratio = np.abs(a - b).max(axis=axes) / np.maximum(np.abs(b - c).max(axis=axes), 1e-300)
+
+    def g(p):
+        return (h1 ** p - h2 ** p) / (h2 ** p - h3 ** p)
+
+    out = np.full(ratio.shape, np.nan)
+    low, high = 0.5, 8.0
+    for i, r in enumerate(ratio):
+        if not g(low) <= r <= g(high):
+            continue
+        lo, hi = low, high
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if g(mid) < r else (lo, mid)
+        out[i] = 0.5 * (lo + hi)
+    return out
+
+
+def extrapolated_reference(h: np.ndarray, lines: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Richardson reference from the two finest levels, per frequency (the finest where the
+    order is NaN): ``H_3 + (H_3 - H_2) / ((h_2 / h_3)^p - 1)``."""
+    h2, h3 = float(h[-2]), float(h[-1])
+    b, c = lines[-2], lines[-1]
+    reference = c.copy()
+    for i, p in enumerate(order):
+        if np.isfinite(p):
+            reference[i] = c[i] + (c[i] - b[i]) / ((h2 / h3) ** p - 1.0)
+    return reference
+
+
+def line_error(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``max`` over lines of ``max_d |H - H_ref| / max_d |H_ref|``, per frequency.
+
+    ``values`` and ``reference``: (nf, nlines, nd) complex."""
+    scale = np.maximum(np.abs(reference).max(axis=-1), 1e-300)
+    return (np.abs(values - reference).max(axis=-1) / scale).max(axis=-1)
+
+
+def pointwise_error(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``max`` over lines and distances of ``|H - H_ref| / |H_ref|``, per frequency."""
+    return (np.abs(values - reference) / np.maximum(np.abs(reference), 1e-300)).max(axis=(-1, -2))
+
+
+def _analyse(levels: list[dict], frequencies: np.ndarray, default_factor: float) -> dict:
+    """Order, reference and the errors of every level against it (fills ``level["error"]``)."""
+    h = np.array([lv["size_factor"] for lv in levels])
+    lines = np.array([lv["lines"] for lv in levels])
+    order = observed_order(h, lines) if len(levels) >= 3 else np.full(frequencies.size, np.nan)
+    reference = extrapolated_reference(h, lines, order)
+    for level in levels:
+        level["error"] = line_error(level["lines"], reference)
+        level["pointwise_error"] = pointwise_error(level["lines"], reference)
+    default = min(levels, key=lambda lv: abs(lv["size_factor"] - default_factor))
+    return {"order": order, "reference": reference, "default": default}
+
+
+def _write_accuracy(out: Path, frequencies, analysis: dict, extra: dict[str, np.ndarray]) -> None:
+    """``accuracy.csv`` and its table on stdout: the error budget of the default level."""
+    default = analysis["default"]
+    budget = {"mesh": default["error"], **extra}
+    names = list(budget)
+    limit = [names[int(np.nanargmax([budget[n][i] for n in names]))] for i in range(frequencies.size)]
+    header = (["frequency_hz", "observed_order", "reference"] + [f"{n}_error" for n in names]
+              + ["limited_by"])
+    with open(out / "accuracy.csv", "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for i, f in enumerate(frequencies):
+            p = analysis["order"][i]
+            writer.writerow([f"{f:g}", f"{p:.3g}", "richardson" if np.isfinite(p) else "finest level"]
+                            + [f"{budget[n][i]:.4g}" for n in names] + [limit[i]])
+    print(f"default level (size factor {default['size_factor']:.3g}): error budget per frequency "
+          "(max over lines of max_d |dH| / max_d |H_ref|)")
+    print(f"{'f (Hz)':>8} {'order':>6} " + " ".join(f"{n + ' err':>12}" for n in names) + "  limited by")
+    for i, f in enumerate(frequencies):
+        print(f"{f:8g} {analysis['order'][i]:6.2f} " + " ".join(f"{budget[n][i]:12.2e}" for n in names)
+              + f"  {limit[i]}")
+
+
+def _default_frequencies(f_max_hz: float) -> list[float]:
+    """f_max / 8, / 4, / 2 and f_max: the band spanned up to its top."""
+    return [f_max_hz / 8, f_max_hz / 4, f_max_hz / 2, f_max_hz]
 
 
 def main(argv=None) -> int:
@@ -59,9 +179,11 @@ def main(argv=None) -> int:
                         help="site file (default: sites/turin.toml)")
     parser.add_argument("--model", choices=("fem3d", "fem2.5d"), default=None,
                         help="soil model studied (default: the site's [fem] model)")
-    parser.add_argument("--f-max-hz", type=float, default=30.0, help="f_max the meshes are sized for, Hz (default: %(default)s)")
-    parser.add_argument("--frequencies-hz", type=float, nargs="+", default=[10.0, 25.0],
-                        help="frequencies compared, Hz, <= f_max (default: %(default)s)")
+    parser.add_argument("--f-max-hz", type=float, default=None,
+                        help="f_max the meshes are sized for, Hz (default: fem2.5d the site's [fem] "
+                             "frequency_max_hz; fem3d its first [fem] bands_hz edge)")
+    parser.add_argument("--frequencies-hz", type=float, nargs="+", default=None,
+                        help="frequencies compared, Hz, <= f_max (default: f_max / 8, / 4, / 2 and f_max)")
     parser.add_argument("--size-factors", type=float, nargs="+", default=None,
                         help="size factors of the levels. fem3d: Gmsh size factors (default: 1.5, 1.2, 1 and 0.8 "
                              "times the site's [mesh] size_factor: two coarser levels, the default, one finer as "
@@ -82,6 +204,14 @@ def main(argv=None) -> int:
         model = args.model or soil_model(site)
     except (ValueError, TypeError) as err:
         sys.exit(f"mesh_convergence.py: {err}")
+    fem_section = site.get("fem", {})
+    if args.f_max_hz is None:
+        if model == "fem3d":
+            args.f_max_hz = float(min(fem_section.get("bands_hz", [60.0])))
+        else:
+            args.f_max_hz = float(fem_section.get("frequency_max_hz", 300.0))
+    if args.frequencies_hz is None:
+        args.frequencies_hz = _default_frequencies(args.f_max_hz)
     if model == "fem3d":
         if args.max_distance_m is not None:
             sys.exit("mesh_convergence.py: --max-distance-m applies to --model fem2.5d only; the 3D FRFs end at "
@@ -93,7 +223,7 @@ def main(argv=None) -> int:
 def _study_3d(args, site: dict) -> int:
     """The 3D study (`fem.model.HarmonicModel` on the band mesh of `mesh.build`)."""
     import mesh as mesh_pkg
-    from fem.frf import invert_operator
+    from fem.frf import invert_operator, receiver_operator
     from fem.loads import footprint_load
     from fem.model import HarmonicModel
     from fem.plots import plot_mesh_convergence
@@ -108,6 +238,8 @@ def _study_3d(args, site: dict) -> int:
                              f"got {args.frequencies_hz}")
     except (ValueError, TypeError) as err:
         sys.exit(f"mesh_convergence.py: {err}")
+    receiver_names = [r["name"] for r in site.get("receivers", [])]
+    receiver_xy = np.array([(r["x_m"], r["y_m"]) for r in site.get("receivers", [])], dtype=float).reshape(-1, 2)
     factors = args.size_factors or [base.size_factor * s for s in (1.5, 1.2, 1.0, 0.8)]
     factors = sorted(set(factors), reverse=True)  # coarse to fine
     frequencies = np.array(sorted(args.frequencies_hz))
@@ -123,8 +255,18 @@ def _study_3d(args, site: dict) -> int:
         load = footprint_load(tm.skfem, model.element, model.dofs, tm.boundaries["footprint"])
         observe = invert_operator(tm.skfem, model.element, model.dofs, tm.boundaries["tunnel_inner"], distance,
                                   length_m=domain.footprint.length_m, width_m=domain.footprint.width_m)
+        receivers = receiver_operator(tm.skfem, model.element, model.dofs, receiver_xy, distance) \
+            if len(receiver_xy) else None
         t1 = time.perf_counter()
-        invert = np.array([observe @ model.solve(f, load) for f in frequencies])
+        lines = []
+        for f in frequencies:
+            u = model.solve(f, load)
+            rows = [observe @ u]
+            if receivers is not None:
+                rows += list((receivers @ u).reshape(len(receiver_xy), distance.size))
+            lines.append(rows)
+        lines = np.array(lines)  # (nf, 1 + nr, nd): the invert line, then each receiver
+        invert = lines[:, 0]
         per_frequency = (time.perf_counter() - t1) / frequencies.size
         estimate = getattr(model.solver, "peak_memory_estimate_bytes", float("nan"))
         model.close()
@@ -133,13 +275,11 @@ def _study_3d(args, site: dict) -> int:
                        "mesh_s": t_mesh, "assembly_s": model.timings_s["assembly"],
                        "analysis_s": model.timings_s["analysis"], "solve_s_per_frequency": per_frequency,
                        "solver": model.solver.name, "solver_memory_estimate_gb": estimate / 2**30,
-                       "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, "invert": invert})
+                       "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, "invert": invert,
+                       "lines": lines})
         print(f"level {factor:.3g}: {tm.skfem.nelements} tets, {model.problem.size} dofs, "
               f"{per_frequency:.1f} s per frequency", flush=True)
-    finest = levels[-1]["invert"]
-    for level in levels:
-        level["error"] = np.abs(level["invert"] - finest).max(axis=1) / np.abs(finest).max(axis=1)
-    levels[-1]["error"] = np.full(frequencies.size, np.nan)
+    analysis = _analyse(levels, frequencies, base.size_factor)
 
     args.out.mkdir(parents=True, exist_ok=True)
     columns = ["size_factor", "tetrahedra", "dofs", "mesh_s", "assembly_s", "analysis_s", "solve_s_per_frequency",
@@ -149,8 +289,13 @@ def _study_3d(args, site: dict) -> int:
         writer.writerow(columns + [f"error_{f:g}hz" for f in frequencies] + [f"h0_{f:g}hz_m_per_n" for f in frequencies])
         for level in levels:
             writer.writerow([level[c] for c in columns] + list(level["error"]) + list(np.abs(level["invert"][:, 0])))
-    plot_mesh_convergence(args.out / "convergence.png", distance_m=distance, frequency_hz=frequencies, levels=levels)
-    print(f"f_max {args.f_max_hz:g} Hz; error = max |H - H_finest| / max |H_finest| along the invert")
+    _write_accuracy(args.out, frequencies, analysis, {})
+    plot_mesh_convergence(args.out / "convergence.png", frequency_hz=frequencies, levels=levels,
+                          default_size_factor=analysis["default"]["size_factor"], order=analysis["order"],
+                          title=f"fem3d, f_max {args.f_max_hz:g} Hz, lines: invert"
+                                + "".join(f", {n}" for n in receiver_names))
+    print(f"f_max {args.f_max_hz:g} Hz; error = max over the invert line and the receivers of "
+          "max_d |H - H_ref| / max_d |H_ref| (H_ref Richardson-extrapolated, accuracy.csv)")
     print("size_factor  tetrahedra     dofs  assembly_s  s/freq  mem_est_GB  " + "  ".join(f"err@{f:g}Hz" for f in frequencies))
     for level in levels:
         print(f"{level['size_factor']:11.3g}  {level['tetrahedra']:10d}  {level['dofs']:7d}  {level['assembly_s']:10.1f}  "
@@ -178,6 +323,28 @@ def scaled_settings(base, size_factor: float):
                    max_element_size_m=base.max_element_size_m * size_factor, grading=base.grading * size_factor,
                    lining_elements=count(base.lining_elements), footprint_elements=count(base.footprint_elements),
                    pml_elements=count(base.pml_elements))
+
+
+def finer_sampling(settings):
+    """`settings` with the wavenumber sampling refined: every step halved, the geometric growth
+    halved, and the range extended to 1.5 x k_max (`fem.fem25d.WavenumberSampling`)."""
+    sampling = settings.sampling
+    return replace(settings, sampling=replace(
+        sampling, resolution=sampling.resolution / 2, low_step=sampling.low_step / 2,
+        growth=1 + (sampling.growth - 1) / 2, phase_step_rad=sampling.phase_step_rad / 2,
+        footprint_periods=1.5 * sampling.footprint_periods))
+
+
+def larger_pml(settings):
+    """`settings` with a PML 1.5 x thicker at the same element size, stretched 1.5 x further."""
+    return replace(settings, pml_thickness_m=1.5 * settings.pml_thickness_m,
+                   pml_elements=max(1, round(1.5 * settings.pml_elements)),
+                   pml_stretch_wavelengths=1.5 * settings.pml_stretch_wavelengths)
+
+
+def _lines_25d(result) -> np.ndarray:
+    """(nf, 1 + nr, nd): the invert line, then each receiver."""
+    return np.concatenate([result.invert_m_per_n[:, None, :], result.receiver_m_per_n], axis=1)
 
 
 def _study_25d(args, site: dict) -> int:
@@ -223,17 +390,21 @@ def _study_25d(args, site: dict) -> int:
                        "factorisations_per_frequency": float(result.stats["solves"].mean()),
                        "solver": band["solver"],
                        "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
-                       "invert": result.invert_m_per_n})
+                       "invert": result.invert_m_per_n, "lines": _lines_25d(result)})
         print(f"level {factor:.3g}: {band['n_elements']} triangles, {band['n_dofs']} dofs, "
               f"{per_frequency:.1f} s per frequency", flush=True)
     distance = result.distance_m
-    finest = levels[-1]["invert"]
-    for level in levels:
-        difference = np.abs(level["invert"] - finest)
-        level["error"] = difference.max(axis=1) / np.abs(finest).max(axis=1)
-        # the FRFs fall by two decades over 20 m: the pointwise error shows the far invert too
-        level["pointwise_error"] = (difference / np.abs(finest)).max(axis=1)
-    levels[-1]["error"] = levels[-1]["pointwise_error"] = np.full(frequencies.size, np.nan)
+    analysis = _analyse(levels, frequencies, 1.0)
+    # What the mesh does not control, on the default mesh: the wavenumber sampling and the PML.
+    default = analysis["default"]
+    default_settings = levels_settings[levels.index(default)]
+    variants = {"sampling": finer_sampling(default_settings), "pml": larger_pml(default_settings)}
+    budget = {}
+    for name, settings in variants.items():
+        varied = compute_section_frf(section, frequencies, settings=settings, progress=args.verbose)
+        budget[name] = line_error(default["lines"], _lines_25d(varied))
+        print(f"variant {name}: difference to the default run {budget[name].max():.2e} (largest over "
+              "the frequencies)", flush=True)
 
     args.out.mkdir(parents=True, exist_ok=True)
     columns = ["size_factor", "nodes_per_wavelength", "lining_elements", "footprint_elements", "pml_elements",
@@ -246,10 +417,17 @@ def _study_25d(args, site: dict) -> int:
         for level in levels:
             writer.writerow([level[c] for c in columns] + list(level["error"]) + list(np.abs(level["invert"][:, 0]))
                             + list(level["pointwise_error"]))
-    plot_mesh_convergence(args.out / "convergence.png", distance_m=distance, frequency_hz=frequencies, levels=levels)
+    _write_accuracy(args.out, frequencies, analysis, budget)
+    names = ", ".join(["invert", *(r.name for r in section.receivers)])
+    plot_mesh_convergence(args.out / "convergence.png", frequency_hz=frequencies, levels=levels,
+                          default_size_factor=default["size_factor"], order=analysis["order"],
+                          budget={"mesh": default["error"], **budget},
+                          title=f"fem2.5d, P{levels_settings[0].element_order}, f_max {args.f_max_hz:g} Hz, "
+                                f"0-{distance[-1]:g} m, lines: {names}")
     print(f"fem2.5d, P{levels_settings[0].element_order}, one band to f_max {args.f_max_hz:g} Hz, distances "
-          f"0-{distance[-1]:g} m; error = max |H - H_finest| / max |H_finest| along the invert;\n"
-          "pointwise = max_d |H(d) - H_finest(d)| / |H_finest(d)|, the largest over the frequencies")
+          f"0-{distance[-1]:g} m; error = max over the invert line and the receivers of max_d |H - H_ref| / "
+          "max_d |H_ref| (H_ref Richardson-extrapolated, accuracy.csv);\n"
+          "pointwise = max_d |H(d) - H_ref(d)| / |H_ref(d)|, the largest over the frequencies")
     print("size_factor  triangles     dofs  setup_s  s/freq  solves/freq  peak_GB  "
           + "  ".join(f"err@{f:g}Hz" for f in frequencies) + "  pointwise")
     for level in levels:

@@ -33,7 +33,8 @@ def test_size_factor_scales_every_element_size():
 
 
 def test_turin_section_converges(tmp_path):
-    """Three levels at 8 Hz: the error to the finest level falls with refinement and is small."""
+    """Three levels at 8 Hz: the error against the Richardson reference falls with refinement,
+    at an observed order between 1 and 4, and the default run's budget names what limits it."""
     out = tmp_path / "study"
     mesh_convergence.main(["--site", str(SITE), "--model", "fem2.5d", "--f-max-hz", "8", "--frequencies-hz", "8",
                            "--size-factors", "4", "2", "1", "--max-distance-m", "5", "--out", str(out)])
@@ -43,18 +44,47 @@ def test_turin_section_converges(tmp_path):
     dofs = [int(r["dofs"]) for r in rows]
     assert dofs[0] < dofs[1] < dofs[2]
     error = [float(r["error_8hz"]) for r in rows]
-    assert 0 < error[1] < error[0] < 0.05 and np.isnan(error[2])
-    # relative to |H_finest(d)| rather than its maximum: never smaller, and it falls too
+    assert 0 < error[2] < error[1] < error[0] < 0.1
+    # relative to |H_ref(d)| rather than its maximum: never smaller, and it falls too
     pointwise = [float(r["pointwise_error_8hz"]) for r in rows]
-    assert error[0] <= pointwise[0] and error[1] <= pointwise[1] < pointwise[0] < 0.1 and np.isnan(pointwise[2])
+    assert all(e <= p for e, p in zip(error, pointwise)) and pointwise[2] < pointwise[1] < pointwise[0] < 0.5
     assert all(float(r["solve_s_per_frequency"]) > 0 and float(r["peak_gb"]) > 0 for r in rows)
     h0 = [float(r["h0_8hz_m_per_n"]) for r in rows]  # Turin's invert near 1e-9 m/N at low frequency
     assert all(1e-10 < h < 1e-8 for h in h0)
+    with open(out / "accuracy.csv", newline="") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert row["reference"] == "richardson" and 1.0 < float(row["observed_order"]) < 4.0
+    budget = {name: float(row[f"{name}_error"]) for name in ("mesh", "sampling", "pml")}
+    assert row["limited_by"] == max(budget, key=budget.get) and all(0 < v < 0.05 for v in budget.values())
+    assert float(row["mesh_error"]) == pytest.approx(error[2], rel=1e-3)
     assert (out / "convergence.png").stat().st_size > 0
 
 
+def test_observed_order_and_richardson_recover_a_known_expansion():
+    """H(h) = H* + C h^p: the order comes back exactly and the extrapolation gives H*."""
+    h = np.array([2.0, 1.5, 1.0, 0.7])
+    exact = np.array([[1.0 + 2.0j, 0.5 - 0.1j], [0.3j, 2.0]])  # (nf, nd)
+    c = np.array([[0.1, -0.05j], [0.02 + 0.02j, 0.07]])
+    for p in (1.5, 2.0, 3.0):
+        lines = np.array([exact + c * hi ** p for hi in h])
+        order = mesh_convergence.observed_order(h, lines)
+        np.testing.assert_allclose(order, p, rtol=1e-9)
+        reference = mesh_convergence.extrapolated_reference(h, lines, order)
+        np.testing.assert_allclose(reference, exact, rtol=1e-9, atol=1e-12)
+    # oscillating levels have no order: NaN, and the finest level is the reference
+    lines = np.array([exact + c * (-1) ** k for k in range(4)])
+    order = mesh_convergence.observed_order(h, lines)
+    assert np.all(np.isnan(order))
+    np.testing.assert_array_equal(mesh_convergence.extrapolated_reference(h, lines, order), lines[-1])
+
+
+def test_default_frequencies_span_the_band_to_f_max():
+    assert mesh_convergence._default_frequencies(300.0) == [37.5, 75.0, 150.0, 300.0]
+
+
 @pytest.mark.parametrize("options, message", [
-    (["--model", "fem2.5d", "--frequencies-hz", "40"], "--frequencies-hz must lie in (0, --f-max-hz = 30] Hz"),
+    (["--model", "fem2.5d", "--f-max-hz", "30", "--frequencies-hz", "40"],
+     "--frequencies-hz must lie in (0, --f-max-hz = 30] Hz"),
     (["--model", "fem2.5d", "--size-factors", "1"], "--size-factors must be at least two distinct"),
     (["--model", "fem2.5d", "--size-factors", "1", "-0.5"], "--size-factors must be at least two distinct"),
     (["--model", "fem2.5d", "--max-distance-m", "0"], "--max-distance-m must be a finite number > 0 m"),
