@@ -9,9 +9,11 @@ footprint-averaged invert receptance along the invert and each receiver of ``[[r
 |H_ref(d)|``).
 
 The reference is Richardson-extrapolated: from the three finest levels the observed order ``p``
-solves ``|H_1 - H_2| / |H_2 - H_3| = (h_1^p - h_2^p) / (h_2^p - h_3^p)`` per frequency, and
-``H_ref = H_3 + (H_3 - H_2) / ((h_2 / h_3)^p - 1)``. Where the three levels do not converge
-monotonically (no order in 0.5-8), the finest level is the reference and the table says so.
+solves ``|H_1 - H_2| / |H_2 - H_3| = (h_1^p - h_2^p) / (h_2^p - h_3^p)`` per frequency and line,
+and ``H_ref = H_3 + (H_3 - H_2) / ((h_2 / h_3)^p - 1)``. Where the three levels do not converge
+monotonically for a line (no order in 0.2-8), its finest level is its reference; the table gives
+the slowest line's order and how many lines were extrapolated. Levels whose element counts
+round (2.5D factors other than 2, 1, 1/2, ...) scale the mesh unevenly and blur the order.
 
 ``fem3d``: the band mesh (f_max = ``--f-max-hz``, default the site's first ``[fem] bands_hz``
 edge) with the Gmsh target size scaled (the site's ``[mesh] size_factor`` is the default level),
@@ -69,52 +71,51 @@ SIZE_FACTORS_25D = (2.0, 1.5, 1.0, 0.75, 0.5)
 
 
 def observed_order(h: np.ndarray, lines: np.ndarray) -> np.ndarray:
-    """Observed convergence order per frequency from the three finest levels.
+    """Observed convergence order from the three finest levels, per frequency and FRF line.
 
     Parameters
     ----------
     h : (nl,) array, coarse to fine
         Size factors of the levels.
-    lines : (nl, nf, ...) complex array
-        The FRFs of each level.
+    lines : (nl, nf, nlines, nd) complex array
+        The FRF lines (invert, receivers) of each level against distance.
 
     Returns
     -------
-    (nf,) ndarray
+    (nf, nlines) ndarray
         ``p`` with ``|H_1 - H_2| / |H_2 - H_3| = (h_1^p - h_2^p) / (h_2^p - h_3^p)`` (max norms
-        over the trailing axes), solved by bisection on [0.5, 8]; NaN where the ratio lies
-        outside that range (the levels do not converge monotonically there).
+        over distance), solved by bisection on [0.2, 8]; NaN where the ratio lies outside that
+        range (the three levels do not converge monotonically for that line).
     """
     h1, h2, h3 = (float(x) for x in h[-3:])
     a, b, c = lines[-3], lines[-2], lines[-1]
-    axes = tuple(range(1, a.ndim))
-    ratio = np.abs(a - b).max(axis=axes) / np.maximum(np.abs(b - c).max(axis=axes), 1e-300)
+    ratio = np.abs(a - b).max(axis=-1) / np.maximum(np.abs(b - c).max(axis=-1), 1e-300)
 
     def g(p):
         return (h1 ** p - h2 ** p) / (h2 ** p - h3 ** p)
 
     out = np.full(ratio.shape, np.nan)
-    low, high = 0.5, 8.0
-    for i, r in enumerate(ratio):
+    low, high = 0.2, 8.0
+    for index, r in np.ndenumerate(ratio):
         if not g(low) <= r <= g(high):
             continue
         lo, hi = low, high
         for _ in range(60):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if g(mid) < r else (lo, mid)
-        out[i] = 0.5 * (lo + hi)
+        out[index] = 0.5 * (lo + hi)
     return out
 
 
 def extrapolated_reference(h: np.ndarray, lines: np.ndarray, order: np.ndarray) -> np.ndarray:
-    """Richardson reference from the two finest levels, per frequency (the finest where the
-    order is NaN): ``H_3 + (H_3 - H_2) / ((h_2 / h_3)^p - 1)``."""
+    """Richardson reference from the two finest levels, per frequency and line (the finest
+    level where the order is NaN): ``H_3 + (H_3 - H_2) / ((h_2 / h_3)^p - 1)``."""
     h2, h3 = float(h[-2]), float(h[-1])
     b, c = lines[-2], lines[-1]
     reference = c.copy()
-    for i, p in enumerate(order):
+    for index, p in np.ndenumerate(order):
         if np.isfinite(p):
-            reference[i] = c[i] + (c[i] - b[i]) / ((h2 / h3) ** p - 1.0)
+            reference[index] = c[index] + (c[index] - b[index]) / ((h2 / h3) ** p - 1.0)
     return reference
 
 
@@ -135,13 +136,15 @@ def _analyse(levels: list[dict], frequencies: np.ndarray, default_factor: float)
     """Order, reference and the errors of every level against it (fills ``level["error"]``)."""
     h = np.array([lv["size_factor"] for lv in levels])
     lines = np.array([lv["lines"] for lv in levels])
-    order = observed_order(h, lines) if len(levels) >= 3 else np.full(frequencies.size, np.nan)
+    order = observed_order(h, lines) if len(levels) >= 3 else np.full(lines.shape[1:3], np.nan)
     reference = extrapolated_reference(h, lines, order)
     for level in levels:
         level["error"] = line_error(level["lines"], reference)
         level["pointwise_error"] = pointwise_error(level["lines"], reference)
     default = min(levels, key=lambda lv: abs(lv["size_factor"] - default_factor))
-    return {"order": order, "reference": reference, "default": default}
+    return {"order": order, "reference": reference, "default": default,
+            # per frequency: the slowest line's order (NaN if no line converges monotonically)
+            "slowest_order": np.array([np.nanmin(o) if np.any(np.isfinite(o)) else np.nan for o in order])}
 
 
 def _write_accuracy(out: Path, frequencies, analysis: dict, extra: dict[str, np.ndarray]) -> None:
@@ -150,20 +153,21 @@ def _write_accuracy(out: Path, frequencies, analysis: dict, extra: dict[str, np.
     budget = {"mesh": default["error"], **extra}
     names = list(budget)
     limit = [names[int(np.nanargmax([budget[n][i] for n in names]))] for i in range(frequencies.size)]
-    header = (["frequency_hz", "observed_order", "reference"] + [f"{n}_error" for n in names]
+    header = (["frequency_hz", "observed_order", "lines_extrapolated"] + [f"{n}_error" for n in names]
               + ["limited_by"])
     with open(out / "accuracy.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
         for i, f in enumerate(frequencies):
-            p = analysis["order"][i]
-            writer.writerow([f"{f:g}", f"{p:.3g}", "richardson" if np.isfinite(p) else "finest level"]
+            order = analysis["order"][i]
+            writer.writerow([f"{f:g}", f"{analysis['slowest_order'][i]:.3g}",
+                             f"{int(np.isfinite(order).sum())} of {order.size}"]
                             + [f"{budget[n][i]:.4g}" for n in names] + [limit[i]])
     print(f"default level (size factor {default['size_factor']:.3g}): error budget per frequency "
           "(max over lines of max_d |dH| / max_d |H_ref|)")
     print(f"{'f (Hz)':>8} {'order':>6} " + " ".join(f"{n + ' err':>12}" for n in names) + "  limited by")
     for i, f in enumerate(frequencies):
-        print(f"{f:8g} {analysis['order'][i]:6.2f} " + " ".join(f"{budget[n][i]:12.2e}" for n in names)
+        print(f"{f:8g} {analysis['slowest_order'][i]:6.2f} " + " ".join(f"{budget[n][i]:12.2e}" for n in names)
               + f"  {limit[i]}")
 
 
@@ -291,7 +295,7 @@ def _study_3d(args, site: dict) -> int:
             writer.writerow([level[c] for c in columns] + list(level["error"]) + list(np.abs(level["invert"][:, 0])))
     _write_accuracy(args.out, frequencies, analysis, {})
     plot_mesh_convergence(args.out / "convergence.png", frequency_hz=frequencies, levels=levels,
-                          default_size_factor=analysis["default"]["size_factor"], order=analysis["order"],
+                          default_size_factor=analysis["default"]["size_factor"], order=analysis["slowest_order"],
                           title=f"fem3d, f_max {args.f_max_hz:g} Hz, lines: invert"
                                 + "".join(f", {n}" for n in receiver_names))
     print(f"f_max {args.f_max_hz:g} Hz; error = max over the invert line and the receivers of "
@@ -420,7 +424,7 @@ def _study_25d(args, site: dict) -> int:
     _write_accuracy(args.out, frequencies, analysis, budget)
     names = ", ".join(["invert", *(r.name for r in section.receivers)])
     plot_mesh_convergence(args.out / "convergence.png", frequency_hz=frequencies, levels=levels,
-                          default_size_factor=default["size_factor"], order=analysis["order"],
+                          default_size_factor=default["size_factor"], order=analysis["slowest_order"],
                           budget={"mesh": default["error"], **budget},
                           title=f"fem2.5d, P{levels_settings[0].element_order}, f_max {args.f_max_hz:g} Hz, "
                                 f"0-{distance[-1]:g} m, lines: {names}")

@@ -53,7 +53,7 @@ def test_turin_section_converges(tmp_path):
     assert all(1e-10 < h < 1e-8 for h in h0)
     with open(out / "accuracy.csv", newline="") as fh:
         (row,) = list(csv.DictReader(fh))
-    assert row["reference"] == "richardson" and 1.0 < float(row["observed_order"]) < 4.0
+    assert row["lines_extrapolated"] == "2 of 2" and 0.2 < float(row["observed_order"]) < 5.0
     budget = {name: float(row[f"{name}_error"]) for name in ("mesh", "sampling", "pml")}
     assert row["limited_by"] == max(budget, key=budget.get) and all(0 < v < 0.05 for v in budget.values())
     assert float(row["mesh_error"]) == pytest.approx(error[2], rel=1e-3)
@@ -63,8 +63,8 @@ def test_turin_section_converges(tmp_path):
 def test_observed_order_and_richardson_recover_a_known_expansion():
     """H(h) = H* + C h^p: the order comes back exactly and the extrapolation gives H*."""
     h = np.array([2.0, 1.5, 1.0, 0.7])
-    exact = np.array([[1.0 + 2.0j, 0.5 - 0.1j], [0.3j, 2.0]])  # (nf, nd)
-    c = np.array([[0.1, -0.05j], [0.02 + 0.02j, 0.07]])
+    exact = np.array([[[1.0 + 2.0j, 0.5 - 0.1j]], [[0.3j, 2.0]]])  # (nf, nlines, nd)
+    c = np.array([[[0.1, -0.05j]], [[0.02 + 0.02j, 0.07]]])
     for p in (1.5, 2.0, 3.0):
         lines = np.array([exact + c * hi ** p for hi in h])
         order = mesh_convergence.observed_order(h, lines)
