@@ -124,7 +124,7 @@ def plot_frfs(path, frequency_hz, curves: Mapping[str, np.ndarray], *, title: st
         ax_mag.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0),
                       borderaxespad=0.0)
     else:
-        ax_mag.legend(fontsize="small", loc="lower left")
+        ax_mag.legend(fontsize="small", loc="upper right")  # receptances fall with frequency
     bottom_axes = ax_mag if ax_phase is None else ax_phase
     bottom_axes.set_xlabel("frequency (Hz)")
     if ax_phase is not None:
