@@ -241,25 +241,52 @@ def plot_spectra(path, series: Sequence[tuple[str, np.ndarray, np.ndarray]], *, 
 
 def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, title: str,
                      ylabel: str = "velocity level (dB re 1e-9 m/s)",
+                     incomplete: np.ndarray | None = None,
+                     limits: Mapping[str, np.ndarray] | None = None,
                      vdb_axis: bool = False) -> Path:
     """One-third-octave band levels as grouped bars over the nominal band centres.
 
-    With `vdb_axis` the levels are in dB re 1e-9 m/s and a right-hand axis reads them in VdB
-    re 2.54e-8 m/s (1e-6 in/s): ``VdB = dB - 20 log10(2.54e-8 / 1e-9) = dB - 28.1``.
+    NaN levels (bands outside the predicted frequency range) draw no bar but a note; bands in
+    `incomplete` (reaching beyond the predicted range: the level is a lower bound) are hatched
+    and their tick label starred, as in the report's table. ``limits`` (label -> level per band,
+    NaN where a criterion does not apply) are drawn as dashed steps over the bars: the criterion
+    curves of `coupling.assessment`. With `vdb_axis` the levels are in dB re 1e-9 m/s and a
+    right-hand axis reads them in VdB re 2.54e-8 m/s (1e-6 in/s):
+    ``VdB = dB - 20 log10(2.54e-8 / 1e-9) = dB - 28.1``.
     """
     nominal = np.asarray(nominal_hz)
+    partial = (np.zeros(nominal.size, dtype=bool) if incomplete is None
+               else np.asarray(incomplete, dtype=bool))
     fig, ax = _figure((9, 4.5), bottom=0.17, right=0.90 if vdb_axis else 0.97)
     width = 0.8 / max(1, len(series))
     x = np.arange(nominal.size)
     for k, (label, levels) in enumerate(series.items()):
         ax.bar(x + (k - (len(series) - 1) / 2) * width, levels, width=width, label=label)
-    ax.set_xticks(x, [f"{f:g}" for f in nominal], rotation=90, fontsize="small")
+    stacked = np.array([np.asarray(v, dtype=float) for v in series.values()]).reshape(
+        -1, nominal.size)
+    finite_rows = np.isfinite(stacked)
+    tops = np.where(finite_rows, stacked, -np.inf).max(axis=0, initial=-np.inf)
+    marked = partial & np.isfinite(tops)
+    if marked.any():
+        ax.bar(x[marked], tops[marked], width=0.9, fill=False, hatch="//", edgecolor="0.35",
+               linewidth=0.0, label="* band reaches beyond the predicted range (lower bound)")
+    ax.set_xticks(x, [f"{f:g}" + ("*" if p else "") for f, p in zip(nominal, partial)],
+                  rotation=90, fontsize="small")
+    ax.set_xlim(-0.6, nominal.size - 0.4)
     ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
     ax.set_ylabel(ylabel)
     _title(ax, title)
+    for label, curve in (limits or {}).items():
+        ax.step(x, np.asarray(curve, dtype=float), where="mid", ls="--", lw=1.5, label=label)
     finite = np.concatenate([np.asarray(v)[np.isfinite(v)] for v in series.values()])
     if finite.size:
-        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 5)
+        top = max([finite.max()] + [np.nanmax(c) for c in (limits or {}).values()
+                                    if np.isfinite(c).any()])
+        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), top + 5)
+    bottom = ax.get_ylim()[0]
+    for xi in x[~finite_rows.any(axis=0)]:  # no level: say why rather than draw nothing
+        ax.text(xi, bottom, " no level: outside the predicted range", rotation=90,
+                ha="center", va="bottom", fontsize="x-small", color="0.4")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize="small", loc="upper left")
     if vdb_axis:
