@@ -8,8 +8,10 @@ measurement), third-octave levels as steps over the IEC band edges.
 Speed: the main job draws nine figures, and matplotlib's ``bbox_inches="tight"`` lays each out
 twice (one full draw to measure, one to write), with tick-label extents measured on every pass.
 The figures here have fixed margins instead (`_figure`), and legends have fixed places (the
-``"best"`` search tests every line point against every place): the Turin main job's figures went
-from about 16 s to a few seconds (`scripts/bench_main_job.py`). The PNGs carry no software
+``"best"`` search tests every line point against every place), log-axis tick labels are plain
+text (no mathtext) and many-decade axes carry fewer ticks. Measured with
+`scripts/bench_main_job.py` on the shared machine at load 17: the Turin main job's ten figures
+took 25.3 s before and 9.7 s after (8-11 s against 31-36 s in earlier pairs of runs). The PNGs carry no software
 version (``metadata={"Software": None}``), so a run rewrites the same bytes whatever the
 matplotlib release.
 """
@@ -56,19 +58,21 @@ def _title(ax, text: str, **kwargs) -> None:
 
 
 def _plain_log_ticks(ax, *, x: bool = True, y: bool = True) -> None:
-    """Decade labels on log axes as plain text (``1e-09``, ``10``) instead of mathtext, and minor
-    ticks at 2 and 5 per decade only: mathtext layout of every tick label was the largest single
-    cost of the figures."""
+    """Decade labels on log axes as plain text (``1e-09``, ``10``) instead of mathtext; minor
+    ticks at 2 and 5 per decade on the frequency (x) axis only, at most 8 decades labelled on y.
+    Mathtext layout of every tick label, and the hundreds of tick objects of many-decade axes,
+    were the largest costs of the figures."""
     from matplotlib import ticker
 
     def plain(value, _position):
         return f"{value:g}" if 1e-3 <= abs(value) < 1e4 else f"{value:.0e}"
 
-    for use, axis in ((x, ax.xaxis), (y, ax.yaxis)):
+    for use, axis, minor in ((x, ax.xaxis, True), (y, ax.yaxis, False)):
         if use and axis.get_scale() == "log":
-            axis.set_major_locator(ticker.LogLocator(base=10.0, numticks=12))
+            axis.set_major_locator(ticker.LogLocator(base=10.0, numticks=8 if not minor else 12))
             axis.set_major_formatter(ticker.FuncFormatter(plain))
-            axis.set_minor_locator(ticker.LogLocator(base=10.0, subs=(2.0, 5.0), numticks=12))
+            axis.set_minor_locator(ticker.LogLocator(base=10.0, subs=(2.0, 5.0), numticks=12)
+                                   if minor else ticker.NullLocator())
             axis.set_minor_formatter(ticker.NullFormatter())
 
 
