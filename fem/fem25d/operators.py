@@ -72,6 +72,9 @@ class SectionOperators:
         Entries of :attr:`pattern` on or above the diagonal.
     upper_data : ndarray, complex, shape (4, n_upper)
         ``K0, K1, K2, M`` restricted to :attr:`upper_mask` (for solvers that take the upper triangle).
+    free_dofs : ndarray of int, optional
+        Indices of the free unknowns in the full vector ``[u_x | u_y | w]`` of ``3 N`` scalar
+        dofs (``N`` per component), to expand a solution onto the whole section (`fem.fem25d.field`).
     """
 
     pattern: sp.csr_matrix
@@ -85,6 +88,7 @@ class SectionOperators:
     n_dofs: int
     upper_mask: np.ndarray
     upper_data: np.ndarray
+    free_dofs: np.ndarray | None = None
 
     def values(self, wavenumber_rad_m: float, omega_rad_s: float, *, upper: bool = False) -> np.ndarray:
         """Values of ``A(k, w) = K0 + k K1 + k^2 K2 - w^2 M`` on :attr:`pattern` (or its upper triangle)."""
@@ -197,7 +201,7 @@ def assemble_operators(section_mesh, materials, model: SectionModel, pml: Perfec
     rows = np.repeat(np.arange(pattern.shape[0]), np.diff(pattern.indptr))
     upper = pattern.indices >= rows
     return SectionOperators(pattern, *aligned, load_free, 2.0 * load_free, probes, int(free.size),
-                            upper, np.stack([a[upper] for a in aligned]))
+                            upper, np.stack([a[upper] for a in aligned]), free)
 
 
 def _keys(matrix: sp.csr_matrix) -> np.ndarray:
