@@ -26,6 +26,11 @@ Examples::
     python scripts/fem25d_frf.py --stokes --out /tmp/stokes25d
     python scripts/fem25d_frf.py --workers 0 --f-max-hz 30     # serial, in this process
     python scripts/fem25d_frf.py --scheduler tcp://host:8786   # on an existing Dask cluster
+    python scripts/fem25d_frf.py --field-hz 20 60 --field-distances-m 0 5 10 --out /tmp/field  # ParaView
+
+Field mode (``--field-hz``): the response over the whole cross-section at the given frequencies
+and longitudinal distances, ``OUT/section_field.vtu`` (``fem.fem25d.field``; u_x and u_y, the
+axial component is not written), one factorisation per sampled wavenumber.
 """
 
 from __future__ import annotations
@@ -74,6 +79,13 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--threads", type=int, default=1,
                         help="BLAS/MKL threads of each band, in this process or a worker (Fem25dSettings.threads); "
                              "1 is fastest for these small systems; default: %(default)s")
+    parser.add_argument("--field-hz", type=float, nargs="+", default=None, metavar="F_HZ",
+                        help="instead of the FRF sweep: the response field over the section at these "
+                             "frequencies (one band), written for ParaView as OUT/section_field.vtu "
+                             "(amplitude and phase of u_x, u_y per frequency and distance)")
+    parser.add_argument("--field-distances-m", type=float, nargs="+", default=[0.0, 5.0, 10.0, 20.0],
+                        metavar="D_M", help="--field-hz: longitudinal distances from the load, m "
+                                            "(default: 0 5 10 20)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="log progress, Dask's cluster messages included")
@@ -158,6 +170,25 @@ def _stokes(args, site: dict, frequency, settings_kw: dict, client) -> None:
     print(f"wrote {args.out / 'stokes25d.csv'}")
 
 
+def _field(args, site: dict, settings_kw: dict, start: float) -> int:
+    """``--field-hz``: the section field (`fem.fem25d.field`) written for ParaView."""
+    import time
+
+    from fem.fem25d import Fem25dSettings, SectionModel
+    from fem.fem25d.field import section_field, write_section_field
+
+    try:
+        section, u = section_field(SectionModel.from_site(site), args.field_hz, args.field_distances_m,
+                                   settings=Fem25dSettings(**settings_kw))
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
+    path = write_section_field(section, args.field_hz, args.field_distances_m, u, args.out / "section_field.vtu")
+    print(f"section field, {len(args.field_hz)} frequencies x {len(args.field_distances_m)} distances on "
+          f"{u.shape[2]} vertices: wrote {path} (open in ParaView)")
+    print(f"wall time {time.perf_counter() - start:.1f} s, peak memory {_peak_rss_mib():.0f} MiB")
+    return 0
+
+
 def _peak_rss_mib() -> float:
     """Peak resident memory of the calling process, MiB (run on each Dask worker too)."""
     import resource
@@ -219,6 +250,8 @@ def main(argv=None) -> int:
         settings_kw["band_upper_edges_hz"] = edges + (float(frequency.max()),)
 
     start = time.perf_counter()
+    if args.field_hz is not None:
+        return _field(args, site, settings_kw, start)
     if args.workers == 0 and args.scheduler is None:
         _run(args, site, frequency, settings_kw, client=None)
         workers = {}

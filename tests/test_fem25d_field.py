@@ -42,7 +42,7 @@ def test_vertical_field_matches_stokes(field):
     computed = u[0][:, chosen, 1].T  # (nr, nd), u_y
     reference = exact.receiver_m_per_n[0]
     error = np.abs(computed - reference) / np.abs(reference).max(axis=1, keepdims=True)
-    assert error.max() < 0.05
+    assert error.max() < 0.02  # measured 0.19 % (8 vertices, 40 Hz, 0-4 m)
     # the transverse component is odd in x: zero on the symmetry line
     on_axis = np.abs(p[0]) < 1e-9
     assert np.abs(u[0][:, on_axis, 0]).max() < 1e-9 * np.abs(u).max()
