@@ -19,7 +19,8 @@ Fem25dSettings, WavenumberSampling
 Modules: ``model`` (materials and geometry from the site), ``settings``, ``pml`` (coordinate
 stretching), ``operators`` (assembly of ``K0 + k K1 + k^2 K2 - w^2 M``), ``wavenumbers``
 (sampling and the Filon cosine transform), ``solvers`` (PARDISO / SuperLU with the analysis
-reused), ``frf`` (the sweep).
+reused), ``frf`` (the sweep), ``field`` (the response over the section for ParaView:
+``section_field``, ``write_section_field``).
 """
 
 from .frf import SectionFRF, compute_section_frf, compute_soil_frf
