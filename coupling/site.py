@@ -21,17 +21,79 @@ from .rail import Pads, Rail
 from .roughness import Roughness, SNCFRoughness, roughness_from_site
 from .vehicle import Train
 
-__all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site"]
+__all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site", "SiteDefaultWarning",
+           "defaulted_sections", "load_site_or_exit"]
+
+
+class SiteDefaultWarning(UserWarning):
+    """A section missing from a site file, replaced by its documented defaults."""
+
+
+#: What a missing coupling section falls back to (the paper's values, docs/prediction.md).
+_DEFAULTS = {
+    "operation": "the train runs at 10 m/s (paper §3.1)",
+    "vehicle": "the paper's Table 1 vehicle (masses, suspension and tyre) is used",
+    "train": "the paper's train (Table 1 axle and car spacing) is used",
+    "rail": "the paper's rail and pads (Table 1: UIC 60 rail, pads every 1 m) are used",
+    "roughness": "the SNCF roughness spectrum with the paper's constants is used",
+    "prediction": "incoherent pad sum (eq. 5), 1024 Hz sampling, seed 1, receiver section at 0 m",
+    "receivers": "no receiver: the response is predicted along the invert (the load line) only",
+}
 
 
 def load_site(path: str | Path) -> dict:
-    """Read a TOML site file into a dict (``tomllib``)."""
+    """Read a TOML site file into a dict (``tomllib``).
+
+    Every way a file can fail to be a site is a ``ValueError`` naming the file and the fix: a
+    missing file or a folder, a binary (non-UTF-8) file, a TOML syntax error (with its line and
+    column), a file with no settings at all.
+    """
     path = Path(path)
-    with path.open("rb") as stream:
-        try:
-            return tomllib.load(stream)
-        except tomllib.TOMLDecodeError as error:
-            raise ValueError(f"{path}: not a valid TOML site file: {error}") from None
+    hint = "copy sites/turin.toml and edit it (every key is documented there)"
+    if not path.exists():
+        raise ValueError(f"site file {path} does not exist: give an existing TOML file with --site, or {hint}")
+    if path.is_dir():
+        raise ValueError(f"site file {path} is a folder, not a TOML file: give the .toml file in it")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"site file {path} is not a text (UTF-8) TOML file: byte {error.start} is "
+                         f"{path.read_bytes()[error.start:error.start + 1]!r}; is it a binary file? "
+                         f"{hint}") from None
+    except OSError as error:
+        raise ValueError(f"site file {path} cannot be read: {error.strerror or error}") from None
+    try:
+        site = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"{path}: not a valid TOML site file: {error}") from None
+    if not site:
+        raise ValueError(f"site file {path} holds no settings (it is empty or all comments): "
+                         f"a site needs at least [tunnel] and [soil]; {hint}")
+    return site
+
+
+def _header(name: str) -> str:
+    return f"[[{name}]]" if name == "receivers" else f"[{name}]"
+
+
+def defaulted_sections(site: Mapping) -> list[str]:
+    """One message per coupling section missing from ``site``, saying what replaces it.
+
+    A missing section takes the defaults of its dataclass (the paper's values); the scripts log
+    these messages as warnings (shown under ``--quiet`` too) and the report lists them, so that
+    a section forgotten in a site file is never used silently.
+    """
+    return [f"site section {_header(name)} is missing: {what}; add {_header(name)} to the site file to choose"
+            for name, what in _DEFAULTS.items() if name not in site]
+
+
+def load_site_or_exit(path: str | Path, program: str) -> dict:
+    """`load_site` for a script: a file that is no site ends the script with one line naming the
+    file and the fix (``SystemExit``, rc 1), never a traceback."""
+    try:
+        return load_site(path)
+    except ValueError as error:
+        raise SystemExit(f"{program}: {error}") from None
 
 
 @dataclass(frozen=True)

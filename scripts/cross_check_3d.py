@@ -31,12 +31,12 @@ import json
 import logging
 import sys
 import time
-import tomllib
 from pathlib import Path
 
-from coupling._console import configure_logging
-
 import numpy as np
+
+from coupling._console import configure_logging
+from coupling.site import load_site_or_exit
 
 REPO = Path(__file__).resolve().parents[1]
 #: Distances (m) at which the relative difference is also reported.
@@ -116,8 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose,
                       fmt="%(levelname)s %(name)s: %(message)s")
 
-    with open(args.site, "rb") as handle:
-        site = tomllib.load(handle)
+    site = load_site_or_exit(args.site, "cross_check_3d.py")
     site3 = copy.deepcopy(site)
     site3.setdefault("fem", {}).update(model="fem3d", damping="hysteretic")
     for section, key, value in args.settings:

@@ -231,10 +231,15 @@ def main(argv=None) -> int:
     configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose)
 
     import time
-    import tomllib
 
-    with open(args.site, "rb") as handle:
-        site = tomllib.load(handle)
+    from coupling.site import load_site_or_exit
+    from fem.site_check import check_site
+
+    site = load_site_or_exit(args.site, "fem25d_frf.py")
+    try:  # the site check of every script: nu = 0.5 or a receiver in the bore never reach the solver
+        check_site(site, base_dir=args.site.parent, source=str(args.site))
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
     if args.out is None:
         args.out = Path("results") / str(site.get("name", args.site.stem)) / ("stokes25d" if args.stokes else "fem25d")
     frequency = _frequencies(args, site)
@@ -252,15 +257,18 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     if args.field_hz is not None:
         return _field(args, site, settings_kw, start)
-    if args.workers == 0 and args.scheduler is None:
-        _run(args, site, frequency, settings_kw, client=None)
-        workers = {}
-    else:
-        from coupling.distributed import dask_client
+    try:  # a sweep refused by its memory guard, or bad settings: one line, no traceback
+        if args.workers == 0 and args.scheduler is None:
+            _run(args, site, frequency, settings_kw, client=None)
+            workers = {}
+        else:
+            from coupling.distributed import dask_client
 
-        with dask_client(args.scheduler, workers=args.workers) as client:
-            _run(args, site, frequency, settings_kw, client)
-            workers = client.run(_peak_rss_mib)
+            with dask_client(args.scheduler, workers=args.workers) as client:
+                _run(args, site, frequency, settings_kw, client)
+                workers = client.run(_peak_rss_mib)
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
     wall = time.perf_counter() - start
     memory = f"peak memory {_peak_rss_mib():.0f} MiB"
     if workers:
