@@ -37,6 +37,11 @@ Examples::
     python scripts/fem25d_frf.py --stokes --out /tmp/stokes25d
     python scripts/fem25d_frf.py --workers 0 --f-max-hz 30     # serial, in this process
     python scripts/fem25d_frf.py --scheduler tcp://host:8786   # on an existing Dask cluster
+    python scripts/fem25d_frf.py --field-hz 20 60 --field-distances-m 0 5 10 --out /tmp/field  # ParaView
+
+Field mode (``--field-hz``): the response over the whole cross-section at the given frequencies
+and longitudinal distances, ``OUT/section_field.vtu`` (``fem.fem25d.field``; u_x and u_y, the
+axial component is not written), one factorisation per sampled wavenumber.
 """
 
 from __future__ import annotations
@@ -54,13 +59,17 @@ def _parser() -> argparse.ArgumentParser:
                "frequency_min_hz..frequency_max_hz step frequency_step_hz.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--site", type=Path, default=Path("sites/turin.toml"), help="site file (TOML); default: %(default)s")
-    parser.add_argument("--out", type=Path, default=None, help="output directory; default: results/<site name>/fem25d")
+    parser.add_argument("--site", type=Path, default=Path(__file__).resolve().parent.parent / "sites" / "turin.toml",
+                        help="site file (TOML); default: sites/turin.toml")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output directory; default: results/<site name>/fem25d (with --stokes: "
+                             "results/<site name>/stokes25d)")
     parser.add_argument("--f-min-hz", type=float, default=None, help="lowest frequency, Hz")
     parser.add_argument("--f-max-hz", type=float, default=None, help="highest frequency, Hz")
     parser.add_argument("--f-step-hz", type=float, default=None, help="frequency step, Hz")
     parser.add_argument("--frequencies", type=str, default=None, help="explicit comma-separated frequencies, Hz (overrides the range)")
-    parser.add_argument("--stokes", action="store_true", help="no-tunnel full-space validation against the Stokes solution")
+    parser.add_argument("--stokes", action="store_true", help="no-tunnel full-space validation against the Stokes solution (default "
+                        "frequencies 31.5, 63, 125 Hz)")
     parser.add_argument("--lined", action="store_true",
                         help="lined-tunnel validation against the pipe-in-pipe solution (homogeneous soil)")
     parser.add_argument("--reference-frequencies", type=str, default="1,2,5,10,20,32,50,63,80,100,125,160,200,250,300",
@@ -71,8 +80,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sampling", choices=("controlled", "fixed"), default="controlled",
                         help="wavenumber sampling and PML: error-controlled (default) or the fixed grid and "
                              "1-wavelength PML stretch used before issue 12")
-    parser.add_argument("--max-distance-m", type=float, default=40.0, help="largest longitudinal distance, m; default: %(default)s")
-    parser.add_argument("--distance-step-m", type=float, default=0.25, help="distance step, m; default: %(default)s")
+    parser.add_argument("--max-distance-m", type=float, default=40.0, help="largest longitudinal distance, m; default: %(default)s (this script's "
+                        "own; soil_frf.py uses the site's [fem] settings)")
+    parser.add_argument("--distance-step-m", type=float, default=0.25, help="distance step, m; default: %(default)s (soil_frf.py and predict_site.py use the "
+                        "site's [fem] distance_step_m)")
     parser.add_argument("--study-margin-m", type=float, default=None,
                         help="soil between the lining and the PML, m; default: 2 m (6.5 m with --stokes)")
     parser.add_argument("--element-order", type=int, choices=(1, 2), default=2, help="triangle order; default: %(default)s")
@@ -89,7 +100,16 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--threads", type=int, default=1,
                         help="BLAS/MKL threads of each band, in this process or a worker (Fem25dSettings.threads); "
                              "1 is fastest for these small systems; default: %(default)s")
+    parser.add_argument("--field-hz", type=float, nargs="+", default=None, metavar="F_HZ",
+                        help="instead of the FRF sweep: the response field over the section at these "
+                             "frequencies (one band), written for ParaView as OUT/section_field.vtu "
+                             "(amplitude and phase of u_x, u_y per frequency and distance)")
+    parser.add_argument("--field-distances-m", type=float, nargs="+", default=[0.0, 5.0, 10.0, 20.0],
+                        metavar="D_M", help="--field-hz: longitudinal distances from the load, m "
+                                            "(default: 0 5 10 20)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="log progress, Dask's cluster messages included")
     return parser
 
 
@@ -216,6 +236,25 @@ def _lined(args, site: dict, frequency, frf) -> None:
     print(f"wrote {args.out / 'lined_tunnel.csv'}")
 
 
+def _field(args, site: dict, settings_kw: dict, start: float) -> int:
+    """``--field-hz``: the section field (`fem.fem25d.field`) written for ParaView."""
+    import time
+
+    from fem.fem25d import Fem25dSettings, SectionModel
+    from fem.fem25d.field import section_field, write_section_field
+
+    try:
+        section, u = section_field(SectionModel.from_site(site), args.field_hz, args.field_distances_m,
+                                   settings=Fem25dSettings(**settings_kw))
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
+    path = write_section_field(section, args.field_hz, args.field_distances_m, u, args.out / "section_field.vtu")
+    print(f"section field, {len(args.field_hz)} frequencies x {len(args.field_distances_m)} distances on "
+          f"{u.shape[2]} vertices: wrote {path} (open in ParaView)")
+    print(f"wall time {time.perf_counter() - start:.1f} s, peak memory {_peak_rss_mib():.0f} MiB")
+    return 0
+
+
 def _peak_rss_mib() -> float:
     """Peak resident memory of the calling process, MiB (run on each Dask worker too)."""
     import resource
@@ -261,6 +300,11 @@ def main(argv=None) -> int:
         parser.error(f"--workers must be >= 0 (0: no Dask), got {args.workers}")
     for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
         os.environ[variable] = str(args.threads)
+    import logging
+
+    from coupling._console import configure_logging
+
+    configure_logging(logging.INFO if args.verbose else logging.WARNING, dask_info=args.verbose)
 
     import time
 
@@ -292,6 +336,8 @@ def main(argv=None) -> int:
         settings_kw["band_upper_edges_hz"] = edges + (float(frequency.max()),)
 
     start = time.perf_counter()
+    if args.field_hz is not None:
+        return _field(args, site, settings_kw, start)
     try:  # a sweep refused by its memory guard, or bad settings: one line, no traceback
         if args.workers == 0 and args.scheduler is None:
             _run(args, site, frequency, settings_kw, client=None)

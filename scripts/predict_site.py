@@ -46,6 +46,7 @@ from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
 from coupling._atomic import staged_folder
+from coupling._console import configure_logging
 from coupling.site import defaulted_sections
 from coupling.soil_frf import plausibility as soil_frf_plausibility
 from coupling.distributed import dask_client
@@ -60,15 +61,18 @@ FIGURE_HOOKS: list = []
 
 def view_3d_hook(site: dict, frequency_hz: float):
     """A figure hook drawing the site's 3D mesh coloured by the response to a unit pad load at
-    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band)."""
+    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band), and writing
+    the field for ParaView as ``response_3d.vtu`` beside the picture."""
 
     def hook(result, out_dir):
-        from fem.view import response_field, save_response_picture
+        from fem.view import response_displacement, save_response_picture, write_response_file
 
-        tm, amplitude = response_field(site, frequency_hz)
-        path = save_response_picture(tm, amplitude, frequency_hz, Path(out_dir) / "response_3d.png")
-        return [(f"3D FEM mesh coloured by the vertical receptance to a unit pad load, {frequency_hz:g} Hz",
-                 path)]
+        tm, u = response_displacement(site, frequency_hz)
+        data = write_response_file(tm, [frequency_hz], u, Path(out_dir) / "response_3d.vtu")
+        print(f"3D response field for ParaView: {data}")
+        path = save_response_picture(tm, abs(u[0, :, 1]), frequency_hz, Path(out_dir) / "response_3d.png")
+        return [(f"3D FEM mesh coloured by the vertical receptance to a unit pad load, {frequency_hz:g} Hz "
+                 f"(the field for ParaView: {data.name})", path)]
 
     return hook
 
@@ -96,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep", default=None, metavar="SECTION.KEY=V1,V2,...",
                         help="parameter study over one site setting, e.g. "
                              "roughness.sncf_a=1e-6,2e-6,4e-6; writes OUT/sweep_<key>/ with overlays and "
-                             "the insertion gain per third-octave band against the first value")
+                             "the level change per third-octave band against the first value, dB")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS|FILE",
                         help="--sweep: run the values on this Dask cluster, given by its scheduler's "
                              "address (tcp://host:8786) or scheduler file (docs/distributed.md); "
@@ -126,7 +130,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-figures", action="store_true", help="write data and report only")
     parser.add_argument("--view-3d-hz", type=float, default=None, metavar="F_HZ",
                         help="also draw the 3D FEM mesh coloured by the response to a unit pad load "
-                             "at this frequency (one 3D solve: minutes and several GB)")
+                             "at this frequency, OUT/response_3d.png, and write the field for ParaView, "
+                             "OUT/response_3d.vtu (amplitude and phase of u; one 3D solve: minutes and "
+                             "several GB)")
     parser.add_argument("--save-soil", type=Path, default=None,
                         help="also write the soil FRF dataset used: FILE.csv (invert receptances) or "
                              "FILE.nc (netCDF, with receivers)")
@@ -138,6 +144,8 @@ def _parser() -> argparse.ArgumentParser:
                              "of the memory available now); a band that would need more is refused "
                              "before it starts")
     parser.add_argument("--quiet", action="store_true", help="no progress bars, warnings only")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="also log Dask's cluster messages (scheduler, workers)")
     return parser
 
 
@@ -380,7 +388,9 @@ def _check_synthesis(sites: list[dict], frequency_hz: np.ndarray, args: argparse
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
+    if args.quiet and args.verbose:
+        parser.error("--quiet and --verbose exclude each other: choose one")
+    configure_logging(logging.WARNING if args.quiet else logging.INFO, dask_info=args.verbose)
     try:
         return _run(args, parser)
     except (ValueError, TypeError, OSError) as error:  # bad site, FRF, record or sweep: named
@@ -463,9 +473,9 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                     results = sweep.run_sweep(site, study, soil, stage, client=client, **options)
         for label, result in zip(study.labels(), results):
             m = result.metrics[result.receivers[0]]
-            logger.info("%s: PPV %.4g mm/s, max slow RMS %.4g mm/s", label, 1e3 * m.ppv_m_s,
-                        1e3 * m.max_rms_slow_m_s)
-        logger.info("wrote %s", folder / "report.md")
+            print(f"{label}: {result.receivers[0]}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max slow RMS "
+                  f"{1e3 * m.max_rms_slow_m_s:.4g} mm/s")
+        print(f"results in {folder} (report.md)")
         return 0
     result = prediction.run_prediction(site, soil, out, base_dir=args.site.parent, measured=record,
                                        duration_s=args.duration_s, figures=not args.no_figures,
@@ -474,12 +484,11 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                        progress=progress,
                                        soil_csv=soil.attrs.get("model") == "stokes" and args.frf is None,
                                        notes=notes)
-    for name in result.receivers:
+    for name in result.receivers:  # the summary on stdout, the log on stderr
         m = result.metrics[name]
-        logger.info("%s: PPV %.4g mm/s, max running RMS %.4g mm/s (slow) %.4g mm/s (fast), %.1f VdB",
-                    name, 1e3 * m.ppv_m_s, 1e3 * m.max_rms_slow_m_s, 1e3 * m.max_rms_fast_m_s,
-                    m.max_rms_slow_vdb)
-    logger.info("wrote %s", out / "report.md")
+        print(f"{name}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max running RMS {1e3 * m.max_rms_slow_m_s:.4g} "
+              f"mm/s (slow) {1e3 * m.max_rms_fast_m_s:.4g} mm/s (fast), {m.max_rms_slow_vdb:.1f} VdB")
+    print(f"results in {out} (report.md)")
     return 0
 
 
