@@ -141,8 +141,10 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
         ``amplitude(frequency_hz, offsets_m) -> (n, nf)`` complex spectral amplitude ``A_k``
         (peak amplitude of harmonic k, in the unit of the response) at the given offsets; one
         row per offset.
-    phases_rad : array_like, shape (nf,)
-        Random phase of each harmonic, the same for all positions.
+    phases_rad : array_like, shape (nf,) or (ns, nf)
+        Random phase of each harmonic, the same for all positions; one row per roughness
+        realisation to compose ``ns`` passages at once (`coupling.ensemble`): the amplitudes are
+        then evaluated once and the sum becomes one matrix product for all realisations.
     derivatives : tuple of int, default: (0,)
         Time-derivative orders to return: 0 displacement, 1 velocity, 2 acceleration.
     progress : bool, default: False
@@ -150,7 +152,7 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
 
     Returns
     -------
-    ndarray, shape (len(derivatives), nt)
+    ndarray, shape (len(derivatives), nt), or (ns, len(derivatives), nt) for 2-D phases
         ``Re sum_k A_k(offset_n) (i 2 pi f_k)^d exp(i (2 pi f_k t_n + phi_k))``.
 
     Notes
@@ -167,16 +169,18 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
     if t.ndim != 1 or x.shape != t.shape or t.size == 0:
         raise ValueError(f"times_s and offsets_m must be 1-D of equal, non-zero length, got "
                          f"shapes {t.shape} and {x.shape}")
-    if f.ndim != 1 or phi.shape != f.shape:
-        raise ValueError(f"frequency_hz and phases_rad must be 1-D of equal length, got shapes "
-                         f"{f.shape} and {phi.shape}")
+    if f.ndim != 1 or phi.ndim not in (1, 2) or phi.shape[-1:] != f.shape or phi.size == 0:
+        raise ValueError(f"frequency_hz must be 1-D and phases_rad (nf,) or (ns, nf) with the same "
+                         f"nf, got shapes {f.shape} and {phi.shape}")
+    single = phi.ndim == 1
+    phi = np.atleast_2d(phi)
     if np.any(f < 0):
         raise ValueError("frequency_hz must be >= 0 Hz")
     if not derivatives or any(d not in (0, 1, 2) for d in derivatives):
         raise ValueError(f"derivatives must be orders among 0, 1, 2, got {derivatives!r}")
     omega = 2.0 * np.pi * f
     factors = np.array([(1j * omega) ** d for d in derivatives])  # (nd, nf)
-    out = np.empty((len(derivatives), t.size))
+    out = np.empty((phi.shape[0], len(derivatives), t.size))
     block = max(1, min(t.size, _BLOCK_ELEMENTS // max(1, f.size)))
     uniform = t.size > 1 and np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0.0)
     if uniform:
@@ -190,12 +194,14 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
                              f"{(stop - start, f.size)}")
         if uniform:
             a = a * steps[:stop - start]
-            block_factors = factors * np.exp(1j * (omega * t[start] + phi))
+            start_phase = omega * t[start] + phi
         else:
-            a = a * np.exp(1j * (np.outer(t[start:stop], omega) + phi))
-            block_factors = factors
-        out[:, start:stop] = (a @ block_factors.T).real.T
-    return out
+            a = a * np.exp(1j * np.outer(t[start:stop], omega))
+            start_phase = phi
+        block_factors = (factors[None] * np.exp(1j * start_phase)[:, None, :]).reshape(-1, f.size)
+        out[:, :, start:stop] = (a @ block_factors.T).real.T.reshape(phi.shape[0],
+                                                                     len(derivatives), -1)
+    return out[0] if single else out
 
 
 # --------------------------------------------------------------------------- response spectra
