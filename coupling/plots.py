@@ -165,3 +165,68 @@ def plot_running_rms(path, series: Sequence[tuple[str, np.ndarray, np.ndarray, n
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- spread (issue 15)
+
+def plot_envelope(path, time_s, percentiles_m_s, *, labels: Sequence[str], title: str,
+                  example: tuple[str, np.ndarray] | None = None) -> Path:
+    """Median of ``|v(t)|`` over realisations with the band between two percentiles shaded.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (nt,)
+    percentiles_m_s : array_like, shape (3, nt)
+        Low, median and high percentile of ``|v|`` at each sample, m/s.
+    labels : sequence of 3 str
+        Their legends.
+    example : (label, velocity_m_s), optional
+        One realisation drawn underneath.
+    """
+    plt = _pyplot()
+    low, mid, high = (1e3 * np.asarray(p) for p in percentiles_m_s)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    if example is not None:
+        ax.plot(time_s, 1e3 * np.asarray(example[1]), lw=0.4, color="0.6", label=example[0])
+    ax.fill_between(time_s, low, high, alpha=0.35, color="C0", lw=0,
+                    label=f"{labels[0]} to {labels[2]}")
+    ax.plot(time_s, mid, color="C0", lw=0.8, label=labels[1])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("velocity (mm/s)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return _save(fig, path)
+
+
+def plot_band_spread(path, nominal_hz, percentiles_db, *, labels: Sequence[str], title: str,
+                     lines: Mapping[str, np.ndarray] | None = None,
+                     ylabel: str = "velocity level (dB re 1e-9 m/s)") -> Path:
+    """Band levels as a median with the band between two percentiles shaded, plus lines.
+
+    Parameters
+    ----------
+    nominal_hz : array_like, shape (nb,)
+    percentiles_db : array_like, shape (3, nb)
+        Low, median and high percentile of each band level, dB.
+    labels : sequence of 3 str
+    lines : mapping of label to ndarray, shape (nb,), optional
+        Further levels drawn as markers and lines (expected level, a measurement).
+    """
+    plt = _pyplot()
+    nominal = np.asarray(nominal_hz)
+    low, mid, high = (np.asarray(p, dtype=float) for p in percentiles_db)
+    x = np.arange(nominal.size)
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.fill_between(x, low, high, step="mid", alpha=0.35, color="C0", lw=0,
+                    label=f"{labels[0]} to {labels[2]}")
+    ax.step(x, mid, where="mid", color="C0", label=labels[1])
+    for k, (label, levels) in enumerate((lines or {}).items()):
+        ax.plot(x, levels, marker="os^v"[k % 4], ms=3, lw=0.8, color=f"C{k + 1}", label=label)
+    ax.set_xticks(x, [f"{f:g}" for f in nominal], rotation=90, fontsize="small")
+    ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return _save(fig, path)

@@ -120,6 +120,42 @@ def _receptance(soil: SoilFRF, receiver: str) -> Callable:
     return functools.partial(soil.receiver_at, receiver)
 
 
+def passage_table(coupled: CoupledResult, settings, receiver: str, *, progress: bool = False
+                  ) -> tuple[np.ndarray, timehistory.ResponseSpectra]:
+    """Sample times of the passage and the response spectra over the offsets it crosses.
+
+    What every roughness realisation of a passage shares (`passage_at` synthesises one,
+    `coupling.ensemble` many).
+
+    Parameters
+    ----------
+    coupled : CoupledResult
+        Forces per metre of roughness, solved with a soil dataset.
+    settings : timehistory.PassageSettings
+    receiver : str
+        A receiver of the soil dataset, or ``"invert"``.
+    progress : bool, default: False
+
+    Returns
+    -------
+    time_s : ndarray
+    spectra : timehistory.ResponseSpectra
+    """
+    if coupled.soil is None:
+        raise ValueError("a passage needs a soil dataset; this result was solved on a rigid base")
+    soil = coupled.soil
+    t, x = timehistory.passage_window(coupled.pad_position_m, soil.max_distance_m, settings)
+    step = settings.position_step_m
+    lo = np.floor(x.min() / step) * step
+    count = int(np.ceil((x.max() - lo) / step)) + 1
+    offsets = lo + step * np.arange(count + 1)
+    spectra = timehistory.pad_response_spectra(
+        coupled.frequency_hz, coupled.pad_position_m, coupled.pad_force_n_per_m,
+        _receptance(soil, receiver), offsets, response_sum=settings.response_sum,
+        progress=progress)
+    return t, spectra
+
+
 def passage_at(coupled: CoupledResult, roughness_psd: Callable, settings, receiver: str, *,
                progress: bool = False) -> timehistory.Passage:
     """Synthesise the passage at one receiver from a coupled solution.
@@ -135,18 +171,7 @@ def passage_at(coupled: CoupledResult, roughness_psd: Callable, settings, receiv
         A receiver of the soil dataset, or ``"invert"``.
     progress : bool, default: False
     """
-    if coupled.soil is None:
-        raise ValueError("a passage needs a soil dataset; this result was solved on a rigid base")
-    soil = coupled.soil
-    t, x = timehistory.passage_window(coupled.pad_position_m, soil.max_distance_m, settings)
-    step = settings.position_step_m
-    lo = np.floor(x.min() / step) * step
-    count = int(np.ceil((x.max() - lo) / step)) + 1
-    offsets = lo + step * np.arange(count + 1)
-    spectra = timehistory.pad_response_spectra(
-        coupled.frequency_hz, coupled.pad_position_m, coupled.pad_force_n_per_m,
-        _receptance(soil, receiver), offsets, response_sum=settings.response_sum,
-        progress=progress)
+    t, spectra = passage_table(coupled, settings, receiver, progress=progress)
     return timehistory.synthesise_passage(spectra, roughness_psd, settings, t, progress=progress)
 
 
