@@ -1,0 +1,118 @@
+"""scripts/calibrate.py end to end on a small case (analytic soil): fit, files, calibrated site."""
+
+import csv
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomllib
+
+from coupling import measured
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+calibrate_script = _load("calibrate")
+predict_site = calibrate_script.predict_site
+SOIL = ["--soil", "stokes", "--frequency-min-hz", "5", "--frequency-max-hz", "100",
+        "--frequency-step-hz", "5", "--distance-step-m", "0.5", "--quiet"]
+A_TRUE = 4.0e-6
+
+
+def _site(folder: Path, *, sncf_a: float = 1.0e-6, seed: int = 1) -> Path:
+    text = (REPO / "sites" / "turin.toml").read_text()
+    text = text.replace("sample_rate_hz = 1024.0", "sample_rate_hz = 256.0")
+    text = text.replace("sncf_a = 1.0e-6 ", f"sncf_a = {sncf_a!r} ")
+    text = text.replace("seed = 1 ", f"seed = {seed} ")
+    path = folder / "small.toml"
+    folder.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def _levels(path: Path) -> np.ndarray:
+    with path.open(newline="") as stream:
+        rows = list(csv.reader(stream))
+    column = rows[0].index("invert_sensor_db_re_1e-9_m_s")
+    return np.array([float(r[column]) for r in rows[1:]])
+
+
+@pytest.fixture(scope="module")
+def synthetic_record(tmp_path_factory):
+    """A 'measurement': the prediction with A = 4e-6 and seed 77, as a time_s,velocity_m_s CSV."""
+    tmp = tmp_path_factory.mktemp("truth")
+    out = tmp / "truth"
+    assert predict_site.main(["--site", str(_site(tmp / "site", sncf_a=A_TRUE, seed=77)),
+                              "--out", str(out), "--duration-s", "6", "--no-figures",
+                              *SOIL]) == 0
+    with (out / "time_history.csv").open(newline="") as stream:
+        rows = list(csv.reader(stream))
+    data = np.array(rows[1:], dtype=float)
+    column = rows[0].index("invert_sensor_velocity_m_s")
+    path = tmp / "record.csv"
+    measured.write_csv(path, data[:, 0], data[:, column])
+    return path
+
+
+def test_calibrate_writes_a_site_that_predicts_with_the_fit(synthetic_record, tmp_path):
+    site = _site(tmp_path / "site")
+    out = tmp_path / "cal"
+    assert calibrate_script.main(["--site", str(site), "--measured", str(synthetic_record),
+                                  "--passages", "40", "--bands", "6.3,80", "--out", str(out),
+                                  *SOIL]) == 0
+    for name in ("calibration.csv", "calibration.png", "ensemble_band_levels.csv",
+                 "ensemble_statistics.csv", "report.md", "small_calibrated.toml", "SHA256SUMS"):
+        assert (out / name).exists(), name
+    written = (out / "small_calibrated.toml").read_text()
+    assert "# metrovib site file: Turin metro line 1" in written  # the user's comments kept
+    fitted = tomllib.loads(written)["roughness"]["sncf_a"]
+    rows = list(csv.reader((out / "calibration.csv").open()))
+    assert rows[0][0] == "band_nominal_hz"
+    report = (out / "report.md").read_text()
+    low, high = (float(v) for v in report.split("90 % interval ")[1].split(";")[0].split(" to "))
+    assert low < fitted < high
+    half_width_db = 10 * np.log10(high / low) / 2
+    assert abs(10 * np.log10(fitted / A_TRUE)) < 3 * half_width_db
+    # every later prediction uses the fit: levels move by 10 log10(A_fit / A_0) in every band
+    before, after = tmp_path / "before", tmp_path / "after"
+    common = ["--duration-s", "6", "--no-figures", *SOIL]
+    assert predict_site.main(["--site", str(site), "--out", str(before), *common]) == 0
+    assert predict_site.main(["--site", str(out / "small_calibrated.toml"), "--out", str(after),
+                              *common]) == 0
+    gain = _levels(after / "band_levels.csv") - _levels(before / "band_levels.csv")
+    finite = np.isfinite(gain)
+    np.testing.assert_allclose(gain[finite], 10 * np.log10(fitted / 1e-6), atol=1e-6)
+
+
+def test_spectrum_fit_writes_a_table_site(synthetic_record, tmp_path):
+    site = _site(tmp_path / "site")
+    out = tmp_path / "cal"
+    assert calibrate_script.main(["--site", str(site), "--measured", str(synthetic_record),
+                                  "--passages", "20", "--fit", "spectrum", "--out", str(out),
+                                  "--no-figures", *SOIL]) == 0
+    written = tomllib.loads((out / "small_calibrated.toml").read_text())
+    assert written["roughness"] == {"model": "table", "table_file": "roughness_calibrated.csv"}
+    assert predict_site.main(["--site", str(out / "small_calibrated.toml"), "--out",
+                              str(tmp_path / "after"), "--duration-s", "6", "--no-figures",
+                              *SOIL]) == 0
+
+
+def test_bad_arguments(synthetic_record, tmp_path, capsys):
+    site = _site(tmp_path / "site")
+    for extra, match in ((["--bands", "4,500"], "must be a nominal"),
+                         (["--bands", "four"], "--bands must read LOW_HZ,HIGH_HZ"),
+                         (["--bands", "1,100"], "beyond the predicted frequency range"),
+                         (["--passages", "1"], "--passages must be an integer >= 2"),
+                         (["--duration-s", "5"], "--duration-s applies to --measured-spectrum")):
+        with pytest.raises(SystemExit):
+            calibrate_script.main(["--site", str(site), "--measured", str(synthetic_record),
+                                   "--out", str(tmp_path / "x"), *extra, *SOIL])
+        assert match in capsys.readouterr().err, extra
