@@ -282,21 +282,9 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     variants = [apply(site, study.key, value) for value in study.values]
-    soil_for = soil_for if study.needs_soil_frf else None
-    if client is None:
-        results = []
-        for variant, label in zip(variants, study.labels()):
-            logger.info("sweep: %s", label)
-            results.append(_predict_value(variant, soil, soil_for, base_dir=base_dir,
-                                          duration_s=duration_s, progress=progress))
-    else:
-        shared = None if soil_for is not None else client.scatter(soil, broadcast=True)
-        futures = [client.submit(_predict_value, variant, shared, soil_for, base_dir=base_dir,
-                                 duration_s=duration_s, progress=False)
-                   for variant in variants]
-        logger.info("sweep: %d values as Dask tasks on %d workers", len(futures),
-                    len(client.scheduler_info()["workers"]))
-        results = client.gather(futures)
+    results = predict_variants(variants, soil, soil_for if study.needs_soil_frf else None,
+                               labels=study.labels(), base_dir=base_dir, duration_s=duration_s,
+                               progress=progress, client=client)
     receiver = results[0].receivers[0]
     labels = study.labels()
     metrics = [r.metrics[receiver] for r in results]
@@ -340,6 +328,46 @@ def run_sweep(site: dict, study: Sweep, soil, out_dir, *, soil_for=None, base_di
     write_manifest(out, [out / name for name in ("band_levels.csv", "insertion_gain.csv", "sweep.csv")]
                    + [path for _, path in figs] + [report])
     return results
+
+
+def predict_variants(variants, soil, soil_for=None, *, labels=None, base_dir=".",
+                     duration_s: float | None = None, progress: bool = True, client=None):
+    """The prediction of each site variant, in order, in this process or as Dask tasks.
+
+    Parameters
+    ----------
+    variants : sequence of dict
+        Sites (e.g. from `apply`).
+    soil : SoilFRF
+        Soil dataset shared by every variant when ``soil_for`` is None (scattered once to each
+        Dask worker).
+    soil_for : callable, optional
+        ``soil_for(site) -> SoilFRF`` for variants whose soil FRFs differ (called in the task).
+    labels : sequence of str, optional
+        For the log.
+    base_dir, duration_s, progress
+        As for `coupling.prediction.predict` (no progress bars in Dask tasks).
+    client : distributed.Client, optional
+
+    Returns
+    -------
+    list of coupling.prediction.PredictionResult
+    """
+    labels = [f"variant {k}" for k in range(len(variants))] if labels is None else labels
+    if client is None:
+        results = []
+        for variant, label in zip(variants, labels):
+            logger.info("sweep: %s", label)
+            results.append(_predict_value(variant, soil, soil_for, base_dir=base_dir,
+                                          duration_s=duration_s, progress=progress))
+        return results
+    shared = None if soil_for is not None else client.scatter(soil, broadcast=True)
+    futures = [client.submit(_predict_value, variant, shared, soil_for, base_dir=base_dir,
+                             duration_s=duration_s, progress=False)
+               for variant in variants]
+    logger.info("sweep: %d values as Dask tasks on %d workers", len(futures),
+                len(client.scheduler_info()["workers"]))
+    return client.gather(futures)
 
 
 def _predict_value(variant: dict, soil, soil_for, *, base_dir, duration_s, progress):

@@ -97,6 +97,7 @@ def test_psd_expectation_is_the_exact_expectation_when_stationary():
     np.testing.assert_allclose(total, line_sum, rtol=1e-9)
 
 
+@pytest.mark.slow  # a Dask cluster's start-up (10-40 s on the shared machine)
 def test_reproducible_and_same_on_a_dask_cluster():
     from coupling.distributed import dask_client
 
