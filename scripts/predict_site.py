@@ -44,6 +44,7 @@ import numpy as np
 from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
+from coupling._atomic import write_manifest
 from coupling.distributed import dask_client
 
 REPO = Path(__file__).resolve().parent.parent
@@ -134,7 +135,71 @@ def _parser() -> argparse.ArgumentParser:
                              "of the memory available now); a band that would need more is refused "
                              "before it starts")
     parser.add_argument("--quiet", action="store_true", help="no progress bars, warnings only")
+    _add_spread_options(parser)
     return parser
+
+
+# ---- prediction bands and parameter uncertainty (issue 15: coupling.ensemble, .uncertainty)
+
+def _add_spread_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("spread (docs/calibration.md)")
+    group.add_argument("--passages", type=int, default=None, metavar="N",
+                       help="also N passages over roughness realisations (seeds seed..seed+N-1) "
+                            "sharing the coupled solve: 5/50/95 %% of every metric and band, the "
+                            "UNI 9614 statistic, the expected level from the PSDs; in "
+                            "OUT/ensemble/")
+    group.add_argument("--uncertainty", type=Path, default=None, metavar="STUDY.toml",
+                       help="parameter study instead of one prediction: site keys with "
+                            "distributions, Latin hypercube samples (runs on Dask as --sweep); "
+                            "percentile bands and a sensitivity ranking in OUT/uncertainty/")
+
+
+def _read_spread_options(args: argparse.Namespace, site: dict):
+    """Check --passages and read --uncertainty before any work; the study or None."""
+    from coupling import uncertainty
+
+    if args.passages is not None and args.passages < 2:
+        raise ValueError(f"--passages must be an integer >= 2, got {args.passages}")
+    if args.uncertainty is not None and args.sweep is not None:
+        raise ValueError("--uncertainty and --sweep are two studies: run them one at a time")
+    if args.uncertainty is None:
+        return None
+    return uncertainty.read_study(args.uncertainty, site,
+                                  optional_keys=prediction.optional_site_keys())
+
+
+def _run_uncertainty(args, site, study, soil, soil_for, out: Path) -> int:
+    from coupling import uncertainty
+
+    folder = out / "uncertainty"
+    options = dict(soil_for=soil_for, base_dir=args.site.parent, duration_s=args.duration_s,
+                   check=lambda variant: _check_sites(args, [variant]))
+    if args.workers == 0 and args.scheduler is None:
+        result = uncertainty.run_study(site, study, soil, **options)
+    else:
+        with dask_client(args.scheduler, workers=args.workers) as client:
+            result = uncertainty.run_study(site, study, soil, client=client, **options)
+    files = uncertainty.write_study(result, folder, figures=not args.no_figures)
+    write_manifest(folder, [folder / name for _, name in files])
+    for name, key, rho, _ in result.sensitivity():
+        logger.info("%s: %s rho = %+.2f", name, key, rho)
+    logger.info("wrote %s", folder)
+    return 0
+
+
+def _run_passages(args, result, out: Path) -> None:
+    from coupling import ensemble
+
+    folder = out / "ensemble"
+    for name in result.receivers:
+        setup = ensemble.ensemble_setup(result, name)
+        run = ensemble.run_ensemble(setup, args.passages)
+        target = folder if len(result.receivers) == 1 else folder / name
+        files = ensemble.write_ensemble(run, target, figures=not args.no_figures)
+        write_manifest(target, [target / n for _, n in files])
+        s = run.scalar_statistics()["ppv_mm_s"]
+        logger.info("%s: PPV over %d passages 5/50/95 %% = %.4g / %.4g / %.4g mm/s", name,
+                    run.size, s["p5"], s["p50"], s["p95"])
 
 
 def stokes_soil_for_site(site: dict, coupling: CouplingSite, frequency_hz: np.ndarray,
@@ -282,6 +347,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.sweep is not None:  # parse first: a bad sweep fails before any computation
         study = sweep.parse_sweep(args.sweep, site, optional_keys=prediction.optional_site_keys())
     _check_sites(args, [site] if study is None else [sweep.apply(site, study.key, v) for v in study.values])
+    uncertain = _read_spread_options(args, site)
     coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
     out = args.out if args.out is not None else REPO / "results" / coupling.name
     record = None
@@ -301,6 +367,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         else:
             soil.to_csv(args.save_soil)
     progress = not args.quiet
+    if uncertain is not None:
+        return _run_uncertainty(args, site, uncertain, soil, soil_for if recomputable else None, out)
     if study is not None:
         folder = out / ("sweep_" + study.key.replace(".", "_").replace("[", "").replace("]", ""))
         options = dict(soil_for=soil_for if recomputable else None, base_dir=args.site.parent,
@@ -321,6 +389,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                        hooks=[*FIGURE_HOOKS, *([view_3d_hook(site, args.view_3d_hz)]
                                                                 if args.view_3d_hz is not None else [])],
                                        progress=progress)
+    if args.passages is not None:
+        _run_passages(args, result, out)
     for name in result.receivers:
         m = result.metrics[name]
         logger.info("%s: PPV %.4g mm/s, max running RMS %.4g mm/s (slow) %.4g mm/s (fast), %.1f VdB",

@@ -116,3 +116,27 @@ def test_bad_arguments(synthetic_record, tmp_path, capsys):
             calibrate_script.main(["--site", str(site), "--measured", str(synthetic_record),
                                    "--out", str(tmp_path / "x"), *extra, *SOIL])
         assert match in capsys.readouterr().err, extra
+
+
+def test_predict_site_passages_and_uncertainty_options(tmp_path, capsys):
+    site = _site(tmp_path / "site")
+    out = tmp_path / "out"
+    common = ["--site", str(site), "--out", str(out), "--duration-s", "6", "--no-figures", *SOIL]
+    assert predict_site.main([*common, "--passages", "12"]) == 0
+    rows = np.loadtxt(out / "ensemble" / "ensemble_passages.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(rows[:, 0], np.arange(1, 13))  # seeds seed .. seed + N - 1
+    assert "ensemble_statistics.csv" in (out / "ensemble" / "SHA256SUMS").read_text()
+    study = tmp_path / "study.toml"
+    study.write_text('samples = 5\nseed = 3\n[[parameters]]\nkey = "roughness.sncf_a"\n'
+                     'distribution = "lognormal"\nmedian = 1e-6\nlog_std = 0.3\n')
+    assert predict_site.main([*common, "--uncertainty", str(study), "--workers", "0"]) == 0
+    samples = (out / "uncertainty" / "uncertainty_samples.csv").read_text().splitlines()
+    assert samples[0].startswith("sample,roughness.sncf_a,ppv_mm_s") and len(samples) == 6
+    study.write_text('samples = 5\n[[parameters]]\nkey = "operation.speed_m_s"\n'
+                     'distribution = "normal"\nmean = 10.0\nstd = 1.0\n')
+    with pytest.raises(SystemExit):
+        predict_site.main([*common, "--uncertainty", str(study)])
+    assert "positive but the support reaches lower = -inf" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        predict_site.main([*common, "--passages", "1"])
+    assert "--passages must be an integer >= 2" in capsys.readouterr().err
