@@ -59,8 +59,7 @@ import numpy as np
 import scipy.stats
 
 from . import metrics as _metrics
-from ._atomic import atomic_path
-from .ensemble import Ensemble
+from .ensemble import Ensemble, write_csv
 from .measured import VelocityRecord
 from .roughness import Roughness
 
@@ -398,9 +397,7 @@ def write_calibration(calibration: Calibration, out_dir, *, figures: bool = True
               "fitted"]
     columns = [c.nominal_hz, c.measured_db, c.before_db, c.after_db, c.residual_db,
                c.correction_db, *c.correction_interval_db, c.fitted]
-    with atomic_path(out / "calibration.csv") as temporary:
-        np.savetxt(temporary, np.column_stack([np.asarray(x, float) for x in columns]),
-                   delimiter=",", header=",".join(header), comments="", fmt="%.9g")
+    write_csv(out / "calibration.csv", header, columns)
     files = [("per band: measured level, predicted before/after the fit (mean over passages), "
               "residual, roughness correction and its interval (dB)", "calibration.csv")]
     if figures:

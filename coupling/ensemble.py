@@ -43,6 +43,7 @@ from . import _checks
 from . import metrics as _metrics
 from . import timehistory
 from ._atomic import atomic_path
+from .prediction import _write_csv as write_csv
 
 logger = logging.getLogger(__name__)
 
@@ -308,10 +309,13 @@ def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None) -> Ensembl
 
 
 
-def _write_csv(path, header: Sequence[str], columns) -> None:
-    with atomic_path(path) as temporary:
-        np.savetxt(temporary, np.column_stack([np.asarray(c, dtype=float) for c in columns]),
-                   delimiter=",", header=",".join(header), comments="", fmt="%.9g")
+def write_statistics_csv(path, statistics: dict[str, dict[str, float]]) -> None:
+    """``metric,<statistic>,...`` with one row per metric (`Ensemble.scalar_statistics`)."""
+    keys = list(next(iter(statistics.values())))
+    with atomic_path(path) as temporary, temporary.open("w") as handle:
+        handle.write("metric," + ",".join(keys) + "\n")
+        for name, entry in statistics.items():
+            handle.write(name + "," + ",".join(f"{entry[k]:.9g}" for k in keys) + "\n")
 
 
 def write_ensemble(ensemble: Ensemble, out_dir, *, figures: bool = True) -> list[tuple[str, str]]:
@@ -328,17 +332,11 @@ def write_ensemble(ensemble: Ensemble, out_dir, *, figures: bool = True) -> list
     e = ensemble
     files = []
     names = list(e.scalars)
-    _write_csv(out / "ensemble_passages.csv", ["seed", *names],
+    write_csv(out / "ensemble_passages.csv", ["seed", *names],
                [e.seeds, *(e.scalars[n] for n in names)])
     files.append((f"scalar metrics of each of the {e.size} passages (seed per row)",
                   "ensemble_passages.csv"))
-    stats = e.scalar_statistics()
-    keys = list(next(iter(stats.values())))
-    with atomic_path(out / "ensemble_statistics.csv") as temporary, \
-            temporary.open("w") as handle:
-        handle.write("metric," + ",".join(keys) + "\n")
-        for name, entry in stats.items():
-            handle.write(name + "," + ",".join(f"{entry[k]:.9g}" for k in keys) + "\n")
+    write_statistics_csv(out / "ensemble_statistics.csv", e.scalar_statistics())
     files.append(("per metric over passages: mean, std, 5/50/95 % and the UNI 9614:2017 "
                   "statistical value (mean + 1.8 std); units in the metric names",
                   "ensemble_statistics.csv"))
@@ -348,7 +346,7 @@ def write_ensemble(ensemble: Ensemble, out_dir, *, figures: bool = True) -> list
         mean_level = 10 * np.log10(e.band_mean_square_m2_s2.mean(axis=0)
                                    / _metrics.REFERENCE_VELOCITY_DB_M_S ** 2)
     ref = "db_re_1e-9_m_s"
-    _write_csv(out / "ensemble_band_levels.csv",
+    write_csv(out / "ensemble_band_levels.csv",
                ["band_nominal_hz", "band_exact_hz", *(f"p{q:g}_{ref}" for q in PERCENTILES),
                 f"mean_square_mean_{ref}", f"expected_from_psd_{ref}", "complete"],
                [b.nominal_hz, b.exact_hz, *pct, mean_level, e.expected_band_level_db,
@@ -357,7 +355,7 @@ def write_ensemble(ensemble: Ensemble, out_dir, *, figures: bool = True) -> list
                   "band mean square, and the expected level from the PSDs (no sampling)",
                   "ensemble_band_levels.csv"))
     envelope = e.envelope_m_s()
-    _write_csv(out / "ensemble_envelope.csv",
+    write_csv(out / "ensemble_envelope.csv",
                ["time_s", *(f"abs_velocity_p{q:g}_m_s" for q in PERCENTILES)],
                [e.time_s, *envelope])
     files.append(("5/50/95 % of |v(t)| over passages at each sample", "ensemble_envelope.csv"))

@@ -54,6 +54,7 @@ from scipy.stats import qmc
 from . import _checks
 from . import sweep as _sweep
 from ._atomic import atomic_path
+from .ensemble import write_csv, write_statistics_csv
 
 logger = logging.getLogger(__name__)
 
@@ -354,13 +355,7 @@ def write_study(result: UncertaintyResult, out_dir, *, figures: bool = True
         for i, row in enumerate(r.inputs):
             values = [*row, *(r.outputs[n][i] for n in names)]
             handle.write(f"{i}," + ",".join(f"{v:.9g}" for v in values) + "\n")
-    stats = r.statistics()
-    keys = list(next(iter(stats.values())))
-    with atomic_path(out / "uncertainty_statistics.csv") as temporary, \
-            temporary.open("w") as handle:
-        handle.write("metric," + ",".join(keys) + "\n")
-        for name, entry in stats.items():
-            handle.write(name + "," + ",".join(f"{entry[k]:.9g}" for k in keys) + "\n")
+    write_statistics_csv(out / "uncertainty_statistics.csv", r.statistics())
     with atomic_path(out / "uncertainty_sensitivity.csv") as temporary, \
             temporary.open("w") as handle:
         handle.write("metric,rank,input_key,spearman_rho,p_value\n")
@@ -370,10 +365,9 @@ def write_study(result: UncertaintyResult, out_dir, *, figures: bool = True
             handle.write(f"{name},{rank[name]},{key},{rho:.6g},{p:.6g}\n")
     pct = np.percentile(r.band_level_db, PERCENTILES, axis=0)
     ref = "db_re_1e-9_m_s"
-    with atomic_path(out / "uncertainty_band_levels.csv") as temporary:
-        np.savetxt(temporary, np.column_stack([r.bands_nominal_hz, *pct]), delimiter=",",
-                   header=",".join(["band_nominal_hz", *(f"p{q:g}_{ref}" for q in PERCENTILES)]),
-                   comments="", fmt="%.9g")
+    write_csv(out / "uncertainty_band_levels.csv",
+              ["band_nominal_hz", *(f"p{q:g}_{ref}" for q in PERCENTILES)],
+              [r.bands_nominal_hz, *pct])
     files = [("each sample: drawn inputs (keys' units) and metrics", "uncertainty_samples.csv"),
              ("per metric over samples: mean, std, 5/50/95 % with bootstrap standard errors",
               "uncertainty_statistics.csv"),

@@ -35,8 +35,6 @@ import logging
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from coupling import calibration, ensemble, load_site, prediction
 from coupling import measured as measured_records
 from coupling._atomic import atomic_path, write_manifest
@@ -185,9 +183,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             fitted, coupling.roughness, coupling.operation.speed_m_s)
         table = site_out.parent / "roughness_calibrated.csv"
         table.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(table) as temporary:
-            np.savetxt(temporary, np.column_stack([wavelength, level]), delimiter=",",
-                       header="wavelength_m,level_db_re_1um", comments="", fmt="%.9g")
+        ensemble.write_csv(table, ["wavelength_m", "level_db_re_1um"], [wavelength, level])
         table_file = table.name
     text = calibration.calibrated_site_text(args.site.read_text(), fitted, table_file=table_file)
     site_out.parent.mkdir(parents=True, exist_ok=True)
