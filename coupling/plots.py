@@ -227,6 +227,9 @@ def plot_band_spread(path, nominal_hz, percentiles_db, *, labels: Sequence[str],
     ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
+    finite = mid[np.isfinite(mid)]
+    if finite.size:  # as plot_band_levels: 80 dB below the highest median at most
+        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)
