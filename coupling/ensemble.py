@@ -167,8 +167,9 @@ def expected_band_mean_square(setup: EnsembleSetup, lower_hz, upper_hz) -> np.nd
     ``(1/N) sum_n sum_{k in band} |A_k(xi_n)|^2 omega_k^2 / 2`` with the amplitudes of the
     synthesis (`timehistory.ResponseSpectra.amplitude`, i.e. ``2 G_D(f_k) df`` times the
     response power per unit roughness at the observer's offset): the expectation over random
-    phases of the record's time-average square, harmonic ``k`` counted in the band whose edges
-    enclose it (lower edge included, as `metrics.band_levels`).
+    phases of the record's time-average square, harmonic ``k`` counted in each band with the
+    fraction of its cell ``[f_k - df/2, f_k + df/2]`` inside the band edges (``df = 1/T_record``:
+    the harmonics are the record's DFT bins; the band filter of an untapered band estimate).
     """
     s = setup.settings
     nt = setup.time_s.size
@@ -182,8 +183,10 @@ def expected_band_mean_square(setup: EnsembleSetup, lower_hz, upper_hz) -> np.nd
         power += np.sum(np.abs(amplitude(f, offsets[start:start + block])) ** 2, axis=0)
     power *= (2 * np.pi * f) ** 2 / (2 * nt)
     lower, upper = np.asarray(lower_hz, float), np.asarray(upper_hz, float)
-    inside = (f[None, :] >= lower[:, None]) & (f[None, :] < upper[:, None])
-    return inside @ power
+    df = 1.0 / duration
+    left = np.maximum(f[None, :] - df / 2, lower[:, None])
+    right = np.minimum(f[None, :] + df / 2, upper[:, None])
+    return np.clip((right - left) / df, 0.0, 1.0) @ power
 
 
 @dataclass(frozen=True, eq=False)

@@ -87,8 +87,9 @@ def test_psd_expectation_is_the_exact_expectation_when_stationary():
     expected = ensemble.expected_band_mean_square(setup, bands.lower_hz, bands.upper_hz)
     exact = _exact_band_mean_square(setup)
     use = (bands.lower_hz >= 2.0) & (bands.upper_hz <= 60.0) \
-        & ((bands.upper_hz - bands.lower_hz) * DURATION_S >= 8)
-    np.testing.assert_allclose(expected[use], exact[use], rtol=0.02)
+        & ((bands.upper_hz - bands.lower_hz) * DURATION_S >= 16)
+    # harmonics at a band edge: the band filter shares (untapered DFT) or leaks (Hann) them
+    np.testing.assert_allclose(expected[use], exact[use], rtol=0.03)
     # and the total is the PSD line sum sum_k G_D df omega^2 P exactly
     f = setup.harmonics_hz
     power = np.interp(f, setup.spectra.frequency_hz, setup.spectra.values[:, 0])
