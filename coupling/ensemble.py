@@ -20,8 +20,9 @@ Statistics reported (docs/calibration.md):
   ``numpy.percentile`` default) of every scalar metric and of every band level;
 - the **statistical value of UNI 9614:2017** (§9, the value compared with its limits): the
   mean over events of the per-event maxima plus 1.8 standard deviations, an estimate of their
-  95th percentile; applied to every scalar metric (the standard applies it to the maximum
-  weighted acceleration of each passage);
+  95th percentile; applied to every scalar metric. For ``uni9614_a_w_max_mm_s2``, the maximum
+  weighted acceleration of each passage (`coupling.assessment`, present when the prediction has
+  an assessment), it is the standard's own statistic over events;
 - the **expected band levels from the PSDs**, no sampling: over random phases the expected
   square of the synthesised velocity at sample ``n`` is ``sum_k |A_k(xi_n)|^2 omega_k^2 / 2``
   (`timehistory` module docstring), so the expected record mean square in a band is the time
@@ -40,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _checks
+from . import assessment as _assessment
 from . import metrics as _metrics
 from . import timehistory
 from ._atomic import atomic_path
@@ -53,9 +55,9 @@ logger = logging.getLogger(__name__)
 CHUNK_SEEDS = 50
 #: Percentiles reported over passages, %.
 PERCENTILES = (5.0, 50.0, 95.0)
-#: UNI 9614:2017 statistical value: mean + 1.8 standard deviations of the event maxima.
-UNI9614_STD_FACTOR = 1.8
-#: Scalar metrics of each passage, with units (as in `metrics.VibrationMetrics.summary`).
+#: Scalar metrics of each passage, with units (as in `metrics.VibrationMetrics.summary`); the
+#: assessment's metrics (`coupling.assessment.ReceiverMetrics.summary`) follow when the
+#: prediction has an assessment.
 SCALARS = ("ppv_mm_s", "rms_mm_s", "max_rms_slow_mm_s", "max_rms_fast_mm_s")
 
 
@@ -74,6 +76,9 @@ class EnsembleSetup:
         ``G_D(frequency_hz)`` at the train speed, m^2/Hz (picklable for Dask).
     settings : timehistory.PassageSettings
         Settings of the first passage (its seed is the ensemble's first seed).
+    assessment : coupling.assessment.Assessment or None, default: None
+        The prediction's assessment: its settings and building transfer give every passage the
+        assessment metrics (ISO 2631 / DIN 4150-2 / UNI 9614 / FTA) too.
     """
 
     receiver: str
@@ -81,6 +86,7 @@ class EnsembleSetup:
     spectra: timehistory.ResponseSpectra
     roughness_psd: Callable
     settings: timehistory.PassageSettings
+    assessment: object = None
 
     @property
     def harmonics_hz(self) -> np.ndarray:
@@ -121,43 +127,71 @@ def ensemble_setup(prediction, receiver: str | None = None, *,
                              f"prediction's {getattr(prediction.settings, name)!r}: rerun the "
                              f"prediction with it instead")
     t, spectra = passage_table(prediction.coupled, settings, receiver)
+    if settings != prediction.settings:  # new passage settings: the single path's checks and
+        timehistory.synthesise_passage(  # warnings (sampling rate, a record cut short)
+            spectra, functools.partial(prediction.roughness.psd_m2_hz,
+                                       speed_m_s=settings.speed_m_s), settings, t)
     psd = functools.partial(prediction.roughness.psd_m2_hz, speed_m_s=settings.speed_m_s)
-    return EnsembleSetup(receiver, t, spectra, psd, settings)
+    assessed = prediction.assessment
+    if assessed is not None and receiver not in assessed.metrics:
+        assessed = None  # [assessment] receivers leaves this one out
+    return EnsembleSetup(receiver, t, spectra, psd, settings, assessed)
 
 
-def compose_passages(setup: EnsembleSetup, seeds: Sequence[int]) -> np.ndarray:
-    """Velocity histories of the passages with these seeds, m/s, shape (len(seeds), nt).
+def compose_passages(setup: EnsembleSetup, seeds: Sequence[int], *,
+                     derivatives: tuple[int, ...] = (1,)) -> np.ndarray:
+    """Velocity (and other derivatives) of the passages with these seeds.
 
     The same harmonics, amplitudes and phases as `timehistory.synthesise_passage` with each
-    seed (tests/test_ensemble.py compares them), composed together.
+    seed (tests/test_ensemble.py compares them), composed together. Returns shape
+    ``(len(seeds), nt)`` for the default velocity only (m/s), else
+    ``(len(seeds), len(derivatives), nt)`` (0 displacement m, 1 velocity m/s, 2 acceleration
+    m/s^2).
     """
     s = setup.settings
     duration = setup.time_s.size / s.sample_rate_hz
     f = setup.harmonics_hz
     phases = np.array([timehistory.random_phases(f.size, int(seed)) for seed in seeds])
     amplitude = setup.spectra.amplitude(setup.roughness_psd, f, 1.0 / duration)
-    return timehistory.compose(setup.time_s, -s.speed_m_s * setup.time_s, f, amplitude, phases,
-                               derivatives=(1,))[:, 0]
+    out = timehistory.compose(setup.time_s, -s.speed_m_s * setup.time_s, f, amplitude, phases,
+                              derivatives=derivatives, offset_rate_m_s=-s.speed_m_s)
+    return out[:, 0] if tuple(derivatives) == (1,) else out
 
 
-def _chunk(setup: EnsembleSetup, seeds: Sequence[int]) -> dict:
-    """One task: passages and metrics of a chunk of seeds.
+def _chunk(setup: EnsembleSetup, seeds: Sequence[int], assess: bool = True) -> dict:
+    """One task: passages and metrics of a chunk of seeds (and their assessment metrics).
 
     The composition runs with one BLAS thread (threadpoolctl), as in a Dask worker: a
     multi-threaded matrix product sums in another order, which would change the last bits.
     """
     from threadpoolctl import threadpool_limits
 
+    assessed = setup.assessment if assess else None
     with threadpool_limits(limits=1, user_api="blas"):
-        velocity = compose_passages(setup, seeds)
+        if assessed is None:
+            velocity = compose_passages(setup, seeds)
+            acceleration = [None] * len(velocity)
+        else:
+            velocity, acceleration = compose_passages(setup, seeds,
+                                                      derivatives=(1, 2)).transpose(1, 0, 2)
     fs = setup.settings.sample_rate_hz
-    rows, bands = [], []
-    for v in velocity:
-        m = _metrics.vibration_metrics(v, fs, content_range_hz=setup.content_range_hz)
-        summary = m.summary()
-        rows.append([summary[name] for name in SCALARS])
-        bands.append(m.bands.rms_m_s ** 2)
-    return {"velocity_m_s": velocity, "scalars": np.array(rows),
+    content = setup.content_range_hz
+    rows, bands, names = [], [], list(SCALARS)
+    for v, a in zip(velocity, acceleration):
+        # the metrics of `metrics.vibration_metrics` that the ensemble reports, without its
+        # spectra and running band maxima (an inverse FFT per band: the cost of a passage)
+        slow = _metrics.running_rms(v, fs, time_constant_s=_metrics.SLOW_TIME_CONSTANT_S)
+        fast = _metrics.running_rms(v, fs, time_constant_s=_metrics.FAST_TIME_CONSTANT_S)
+        summary = dict(zip(SCALARS, (1e3 * np.max(np.abs(v)), 1e3 * np.sqrt(np.mean(v * v)),
+                                     1e3 * slow.max(), 1e3 * fast.max())))
+        if assessed is not None:
+            summary.update(_assessment.receiver_metrics(
+                setup.receiver, v, fs, assessed.settings, transfer=assessed.transfer,
+                acceleration_m_s2=a, content_range_hz=setup.content_range_hz).summary())
+        names = list(summary)
+        rows.append(list(summary.values()))
+        bands.append(_metrics.band_levels(v, fs, content_range_hz=content).rms_m_s ** 2)
+    return {"velocity_m_s": velocity, "names": names, "scalars": np.array(rows),
             "band_mean_square_m2_s2": np.array(bands)}
 
 
@@ -200,7 +234,7 @@ class Ensemble:
     time_s : ndarray, shape (nt,)
     velocity_m_s : ndarray, shape (N, nt)
         Vertical velocity of each passage.
-    scalars : dict of name (with unit, `SCALARS`) to ndarray, shape (N,)
+    scalars : dict of name (with unit, `SCALARS` then the assessment's) to ndarray, shape (N,)
     bands : metrics.BandLevels
         The band table (its levels are those of the first passage).
     band_mean_square_m2_s2 : ndarray, shape (N, nb)
@@ -254,7 +288,8 @@ class Ensemble:
             entry = {"mean": float(values.mean()),
                      "std": float(values.std(ddof=1)) if values.size > 1 else float("nan")}
             entry.update({f"p{p:g}": float(v) for p, v in zip(q, np.percentile(values, q))})
-            entry["uni9614_mean_plus_1.8std"] = entry["mean"] + UNI9614_STD_FACTOR * entry["std"]
+            entry["uni9614_mean_plus_1.8std"] = (entry["mean"]
+                                                 + _assessment.UNI9614_SIGMA_FACTOR * entry["std"])
             out[name] = entry
         return out
 
@@ -263,7 +298,8 @@ class Ensemble:
         return np.percentile(np.abs(self.velocity_m_s), q, axis=0)
 
 
-def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None) -> Ensemble:
+def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None,
+                 assessment: bool = True) -> Ensemble:
     """Synthesise ``passages`` passages with seeds ``seed, seed + 1, ...`` and their metrics.
 
     Parameters
@@ -275,6 +311,9 @@ def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None) -> Ensembl
     client : distributed.Client, optional
         Run the chunks of `CHUNK_SEEDS` seeds as Dask tasks (the setup scattered once);
         default: in this process. Same numbers either way.
+    assessment : bool, default: True
+        Also the assessment metrics of every passage, when the setup has an assessment (about
+        as costly as the composition: weightings and running band maxima per passage).
 
     Returns
     -------
@@ -284,14 +323,11 @@ def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None) -> Ensembl
     first = setup.settings.seed
     seeds = first + np.arange(count)
     chunks = [seeds[i:i + CHUNK_SEEDS] for i in range(0, count, CHUNK_SEEDS)]
-    # one passage through the single-prediction path: its checks and warnings (cut record)
-    timehistory.synthesise_passage(setup.spectra, setup.roughness_psd, setup.settings,
-                                   setup.time_s)
     if client is None:
-        parts = [_chunk(setup, chunk) for chunk in chunks]
+        parts = [_chunk(setup, chunk, assessment) for chunk in chunks]
     else:
         shared = client.scatter(setup, broadcast=True)
-        parts = client.gather([client.submit(_chunk, shared, chunk, pure=False)
+        parts = client.gather([client.submit(_chunk, shared, chunk, assessment, pure=False)
                                for chunk in chunks])
         logger.info("ensemble: %d chunks as Dask tasks", len(chunks))
     fs = setup.settings.sample_rate_hz
@@ -303,7 +339,7 @@ def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None) -> Ensembl
     return Ensemble(
         receiver=setup.receiver, seeds=seeds, time_s=setup.time_s,
         velocity_m_s=np.concatenate([p["velocity_m_s"] for p in parts]),
-        scalars={name: scalars[:, i] for i, name in enumerate(SCALARS)},
+        scalars={name: scalars[:, i] for i, name in enumerate(parts[0]["names"])},
         bands=bands,
         band_mean_square_m2_s2=np.concatenate([p["band_mean_square_m2_s2"] for p in parts]),
         expected_band_mean_square_m2_s2=expected_band_mean_square(setup, bands.lower_hz,

@@ -125,6 +125,17 @@ def test_predict_site_passages_and_uncertainty_options(tmp_path, capsys):
     assert predict_site.main([*common, "--passages", "12"]) == 0
     rows = np.loadtxt(out / "ensemble" / "ensemble_passages.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(rows[:, 0], np.arange(1, 13))  # seeds seed .. seed + N - 1
+    header = (out / "ensemble" / "ensemble_passages.csv").read_text().splitlines()[0].split(",")
+    assert header[:5] == ["seed", "ppv_mm_s", "rms_mm_s", "max_rms_slow_mm_s", "max_rms_fast_mm_s"]
+    assert "uni9614_a_w_max_mm_s2" in header and "kb_fmax_mm_s" in header  # the assessment's
+    # passage 0 is the single prediction: its metrics and its assessment (files at 6 digits)
+    with (out / "metrics.csv").open(newline="") as stream:
+        single = next(csv.DictReader(stream))
+    assert rows[0, 1] == pytest.approx(float(single["ppv_mm_s"]), rel=1e-5)
+    with (out / "assessment_invert_sensor.csv").open(newline="") as stream:
+        assessed = {r["metric"]: float(r["value"]) for r in csv.DictReader(stream)}
+    for name in ("uni9614_a_w_max_mm_s2", "kb_fmax_mm_s", "wb_vdv_passage_m_s1_75"):
+        assert rows[0, header.index(name)] == pytest.approx(assessed[name], rel=1e-5), name
     assert "ensemble_statistics.csv" in (out / "ensemble" / "SHA256SUMS").read_text()
     study = tmp_path / "study.toml"
     study.write_text('samples = 5\nseed = 3\n[[parameters]]\nkey = "roughness.sncf_a"\n'
