@@ -310,7 +310,7 @@ def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None,
         Number of roughness realisations, >= 2.
     client : distributed.Client, optional
         Run the chunks of `CHUNK_SEEDS` seeds as Dask tasks (the setup scattered once);
-        default: in this process. Same numbers either way.
+        default: in this process, one thread per core. Same numbers either way.
     assessment : bool, default: True
         Also the assessment metrics of every passage, when the setup has an assessment (about
         as costly as the composition: weightings and running band maxima per passage).
@@ -324,7 +324,17 @@ def run_ensemble(setup: EnsembleSetup, passages: int, *, client=None,
     seeds = first + np.arange(count)
     chunks = [seeds[i:i + CHUNK_SEEDS] for i in range(0, count, CHUNK_SEEDS)]
     if client is None:
-        parts = [_chunk(setup, chunk, assessment) for chunk in chunks]
+        # chunks side by side on this machine's cores (numpy releases the GIL in its kernels);
+        # BLAS single-threaded throughout, so that each chunk sums exactly as on a Dask worker
+        from concurrent.futures import ThreadPoolExecutor
+
+        from threadpoolctl import threadpool_limits
+
+        from .distributed import local_workers
+
+        with threadpool_limits(limits=1, user_api="blas"), \
+                ThreadPoolExecutor(max_workers=min(len(chunks), local_workers())) as pool:
+            parts = list(pool.map(lambda chunk: _chunk(setup, chunk, assessment), chunks))
     else:
         shared = client.scatter(setup, broadcast=True)
         parts = client.gather([client.submit(_chunk, shared, chunk, assessment, pure=False)

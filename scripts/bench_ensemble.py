@@ -87,6 +87,13 @@ def main(argv: list[str] | None = None) -> int:
         same = np.array_equal(remote.velocity_m_s, run.velocity_m_s)
         print(f"{args.passages} passages on {args.workers} Dask workers (started): "
               f"{t_dask:.2f} s, identical to the serial run: {same}")
+    with np.errstate(divide="ignore"):
+        mean_db = 10 * np.log10(run.band_mean_square_m2_s2.mean(axis=0) / 1e-18)
+    use = run.bands.complete & np.isfinite(mean_db)
+    gap = mean_db[use] - run.expected_band_level_db[use]
+    print(f"  level of the mean band mean square minus the expected level from the PSDs, "
+          f"complete bands: {gap.min():+.2f} to {gap.max():+.2f} dB (Monte-Carlo error at "
+          f"N = {args.passages}: about 10 log10(1 + std/mean/sqrt(N)))")
     stats = run.scalar_statistics()
     for name in ("ppv_mm_s", "max_rms_slow_mm_s"):
         s = stats[name]
