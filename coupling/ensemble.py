@@ -24,8 +24,8 @@ Statistics reported (docs/calibration.md):
   weighted acceleration of each passage (`coupling.assessment`, present when the prediction has
   an assessment), it is the standard's own statistic over events;
 - the **expected band levels from the PSDs**, no sampling: over random phases the expected
-  square of the synthesised velocity at sample ``n`` is ``sum_k |A_k(xi_n)|^2 omega_k^2 / 2``
-  (`timehistory` module docstring), so the expected record mean square in a band is the time
+  square of the synthesised velocity at sample ``n`` is
+  ``sum_k |i omega_k A_k(xi_n) - V A_k'(xi_n)|^2 / 2`` (`timehistory` module docstring), so the expected record mean square in a band is the time
   average of that sum over the harmonics inside the band edges. An ensemble's mean band mean
   square converges to it at the Monte-Carlo rate ``std / sqrt(N)`` (tests/test_ensemble.py).
 """
@@ -198,9 +198,11 @@ def _chunk(setup: EnsembleSetup, seeds: Sequence[int], assess: bool = True) -> d
 def expected_band_mean_square(setup: EnsembleSetup, lower_hz, upper_hz) -> np.ndarray:
     """Expected record mean square of the velocity in each band, from the PSDs, m^2/s^2.
 
-    ``(1/N) sum_n sum_{k in band} |A_k(xi_n)|^2 omega_k^2 / 2`` with the amplitudes of the
-    synthesis (`timehistory.ResponseSpectra.amplitude`, i.e. ``2 G_D(f_k) df`` times the
-    response power per unit roughness at the observer's offset): the expectation over random
+    ``(1/N) sum_n sum_{k in band} |i omega_k A_k(xi_n) - V A_k'(xi_n)|^2 / 2`` with the
+    amplitudes of the synthesis (`timehistory.ResponseSpectra.amplitude`, ``|A_k|^2 =
+    2 G_D(f_k) df`` times the response power per unit roughness at the observer's offset) and
+    their slope along the offset (the convective term of the velocity, `timehistory.compose`):
+    the expectation over random
     phases of the record's time-average square, harmonic ``k`` counted in each band with the
     fraction of its cell ``[f_k - df/2, f_k + df/2]`` inside the band edges (``df = 1/T_record``:
     the harmonics are the record's DFT bins; the band filter of an untapered band estimate).
@@ -211,11 +213,14 @@ def expected_band_mean_square(setup: EnsembleSetup, lower_hz, upper_hz) -> np.nd
     f = setup.harmonics_hz
     amplitude = setup.spectra.amplitude(setup.roughness_psd, f, 1.0 / duration)
     offsets = -s.speed_m_s * setup.time_s
+    omega = 2 * np.pi * f
     power = np.zeros(f.size)
     block = max(1, (1 << 22) // f.size)
     for start in range(0, nt, block):
-        power += np.sum(np.abs(amplitude(f, offsets[start:start + block])) ** 2, axis=0)
-    power *= (2 * np.pi * f) ** 2 / (2 * nt)
+        a, slope = amplitude(f, offsets[start:start + block], order=(0, 1))
+        # the velocity's harmonic k: (i omega_k A_k - V dA_k/dxi) exp(i(omega_k t + phi_k))
+        power += np.sum(np.abs(1j * omega * a - s.speed_m_s * slope) ** 2, axis=0)
+    power /= 2 * nt
     lower, upper = np.asarray(lower_hz, float), np.asarray(upper_hz, float)
     df = 1.0 / duration
     left = np.maximum(f[None, :] - df / 2, lower[:, None])

@@ -33,16 +33,18 @@ def _exact_band_mean_square(setup) -> np.ndarray:
     The band mean square B is a quadratic form of the record; the record is
     v = Re sum_k c_k exp(i phi_k) with independent uniform phases, so
     E[B(v)] = sum_k (B(Re c_k) + B(Im c_k)) / 2: the cross terms average to zero. Each
-    harmonic's deterministic history c_k(t_n) = A_k(xi_n) i omega_k exp(i omega_k t_n) goes
-    through band_levels itself, whatever its window or band filter.
+    harmonic's deterministic velocity c_k(t_n) = (i omega_k A_k - V A_k') exp(i omega_k t_n),
+    A_k' the slope along the offset (the convective term), goes through band_levels itself,
+    whatever its window or band filter.
     """
     s = setup.settings
     f = setup.harmonics_hz
     amplitude = setup.spectra.amplitude(setup.roughness_psd, f, 1 / DURATION_S)
-    a = amplitude(f, -s.speed_m_s * setup.time_s)  # (nt, nf)
+    a, slope = amplitude(f, -s.speed_m_s * setup.time_s, order=(0, 1))  # (nt, nf) each
     total = 0.0
     for k, fk in enumerate(f):
-        c = a[:, k] * 2j * np.pi * fk * np.exp(2j * np.pi * fk * setup.time_s)
+        c = (2j * np.pi * fk * a[:, k] - s.speed_m_s * slope[:, k]) \
+            * np.exp(2j * np.pi * fk * setup.time_s)
         for part in (c.real, c.imag):
             total = total + np.nan_to_num(metrics.band_levels(part, FS_HZ).rms_m_s ** 2) / 2
     return total
