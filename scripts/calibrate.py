@@ -35,7 +35,7 @@ import logging
 import sys
 from pathlib import Path
 
-from coupling import calibration, ensemble, load_site, prediction
+from coupling import calibration, ensemble, load_site, metrics, prediction
 from coupling import measured as measured_records
 from coupling._atomic import atomic_path, write_manifest
 from coupling.distributed import dask_client
@@ -123,6 +123,10 @@ def _band_range(text: str | None):
     except ValueError:
         raise ValueError(f"--bands must read LOW_HZ,HIGH_HZ (nominal band centres), got "
                          f"{text!r}") from None
+    for value in (low, high):  # before any work (calibration.calibrate checks it again)
+        if value not in metrics.NOMINAL_BAND_CENTRES_HZ:
+            raise ValueError(f"--bands {value:g} Hz must be a nominal one-third-octave centre "
+                             f"{metrics.NOMINAL_BAND_CENTRES_HZ}")
     return low, high
 
 
