@@ -32,14 +32,14 @@ import numpy as np
 
 from . import assessment as _assessment
 from . import metrics as _metrics
-from ._atomic import atomic_path, write_manifest
+from ._atomic import atomic_path, staged_folder, write_bytes, write_manifest
 from . import timehistory
 from .coupled import CoupledResult, solve_coupled
-from .measured import VelocityRecord
+from .measured import VelocityRecord, comparison_range_hz, record_plausibility
 from .psd import force_psd, velocity_psd
 from .rail import Pads, Rail
 from .roughness import Roughness
-from .site import CouplingSite, Operation
+from .site import CouplingSite, Operation, defaulted_sections
 from .site import Prediction as PredictionSettings
 from .soil_frf import SoilFRF
 from .vehicle import Train, Vehicle
@@ -118,6 +118,50 @@ def optional_site_keys() -> tuple[str, ...]:
                                          "table_file")]
     keys += [f"assessment.{f.name}" for f in dataclasses.fields(_assessment.AssessmentSettings)]
     return tuple(keys)
+
+
+#: Multiply-adds per second of the passage synthesis, measured on the Turin run (12,186 samples
+#: x 3,558 harmonics + 2,380 observer offsets x 300 frequencies x 40 pads in 9.4 s, one receiver,
+#: on the project's shared two-core machine): a cautious rate for `passage_cost`.
+PASSAGE_PRODUCTS_PER_S = 7.6e6
+
+
+@dataclass(frozen=True)
+class PassageCost:
+    """Estimated size and cost of the passage synthesis at one receiver (`passage_cost`)."""
+
+    duration_s: float
+    samples: int
+    harmonics: int
+    offsets: int
+    seconds: float
+    memory_bytes: float
+
+
+def passage_cost(coupling: CouplingSite, max_distance_m: float, frequency_hz, *,
+                 duration_s: float | None = None, position_step_m: float = 0.05) -> PassageCost:
+    """Estimate the passage synthesis before it runs, from the quantities that set its cost.
+
+    The record spans the train's pads plus ``max_distance_m`` on either side
+    (`coupling.timehistory.passage_window`), so its samples and its harmonics (``1 / T_record``
+    apart) both grow with the distance range: the composition costs ``samples x harmonics``,
+    the response spectra ``offsets x frequencies x pads`` multiply-adds, at
+    `PASSAGE_PRODUCTS_PER_S`; the spectra table holds ``offsets x frequencies`` complex values
+    (counted three times for the temporaries). A distance column in millimetres makes both
+    grow a million-fold: this is what refuses it before the work.
+    """
+    f = np.asarray(frequency_hz, dtype=float)
+    pads = coupling.pads.positions_m
+    speed = coupling.operation.speed_m_s
+    rate = coupling.prediction.sample_rate_hz
+    span = float(pads.max() - pads.min()) + 2 * float(max_distance_m)
+    duration = span / speed if duration_s is None else float(duration_s)
+    samples = int(round(duration * rate))
+    harmonics = int(max(1, duration * (f.max() - f.min())))
+    offsets = int(np.ceil((span + speed * duration) / position_step_m)) + 1
+    products = samples * harmonics + offsets * f.size * pads.size
+    return PassageCost(duration, samples, harmonics, offsets, products / PASSAGE_PRODUCTS_PER_S,
+                       3 * 16.0 * offsets * f.size)
 
 
 def _receptance(soil: SoilFRF, receiver: str) -> Callable:
@@ -455,9 +499,7 @@ def write_netcdf(path, prediction: PredictionResult, *,
                 reference_m_s=db_ref, averaging=averaging,
                 definition="docs/prediction.md, Band levels of a transient")
     path = Path(path)
-    with atomic_path(path) as temporary:
-        ds.to_netcdf(temporary, engine="h5netcdf")
-    return path
+    return write_bytes(path, ds.to_netcdf(engine="h5netcdf"))
 
 
 def _band_limits(prediction: PredictionResult):
@@ -732,8 +774,14 @@ def _assessment_sections(assessment) -> tuple[tuple[str, str], ...]:
 def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured=None,
                    frequency_hz=None, duration_s: float | None = None,
                    position_step_m: float = 0.05, figures: bool = True,
-                   hooks: Sequence[FigureHook] = (), progress: bool = True) -> PredictionResult:
-    """Predict and write everything to ``out_dir``.
+                   hooks: Sequence[FigureHook] = (), progress: bool = True,
+                   soil_csv: bool = False, notes: Sequence[str] = ()) -> PredictionResult:
+    """Predict and write everything to ``out_dir``, published as a whole.
+
+    The files are written into a fresh folder beside ``out_dir`` and renamed into it only when
+    all of them are whole (`coupling._atomic.staged_folder`): an interrupted or failed run (Ctrl-C,
+    a full disk) leaves ``out_dir`` as it was, and files of an earlier run that this run does not
+    write are removed, so the folder holds one run's outputs and its ``SHA256SUMS``.
 
     Parameters
     ----------
@@ -753,6 +801,12 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     hooks : sequence of FigureHook, default: ()
         Extra figures, e.g. the 3D view of the mesh coloured by the response.
     progress : bool, default: True
+    soil_csv : bool, default: False
+        Also write the soil dataset as ``soil_frf.csv`` (the analytic soil of a quick look).
+    notes : sequence of str, default: ()
+        Warnings of the caller for the report (e.g. why a cached FEM dataset was not used). The
+        report also lists every site section replaced by its defaults
+        (`coupling.site.defaulted_sections`).
 
     Returns
     -------
@@ -761,15 +815,25 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     prediction = predict(site, soil, base_dir=base_dir, frequency_hz=frequency_hz,
                          duration_s=duration_s, position_step_m=position_step_m,
                          progress=progress)
+    extra = [*notes, *defaulted_sections(site)]
     pair = None
     if measured is not None:
         if not isinstance(measured, VelocityRecord):
             raise TypeError(f"measured must be a VelocityRecord, got {type(measured).__name__}")
-        pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s,
-                                                     measured.sample_rate_hz))
-    files = write_data(prediction, out_dir, measured=pair)
-    figs = write_figures(prediction, out_dir, measured=pair, hooks=hooks) if figures else []
-    report = write_report(prediction, out_dir, figures=figs, files=files, measured=pair)
-    out = Path(out_dir)
-    write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
+        band = (float(prediction.frequency_hz[0]), float(prediction.frequency_hz[-1]))
+        ppv = max(m.ppv_m_s for m in prediction.metrics.values())
+        for note in record_plausibility(measured, prediction_range_hz=band, predicted_ppv_m_s=ppv):
+            logger.warning("%s", note)
+            extra.append(note)
+        pair = (measured, _metrics.vibration_metrics(measured.velocity_m_s, measured.sample_rate_hz,
+                                                     content_range_hz=comparison_range_hz(measured, band)))
+    if extra:
+        prediction = dataclasses.replace(prediction, warnings=tuple(dict.fromkeys([*extra, *prediction.warnings])))
+    with staged_folder(out_dir) as out:  # published as a whole, or not at all
+        if soil_csv:
+            soil.to_csv(out / "soil_frf.csv")
+        files = write_data(prediction, out, measured=pair)
+        figs = write_figures(prediction, out, measured=pair, hooks=hooks) if figures else []
+        report = write_report(prediction, out, figures=figs, files=files, measured=pair)
+        write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
     return prediction

@@ -163,7 +163,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     out = args.out if args.out is not None else REPO / "results" / coupling.name / "calibration"
     site_out = args.site_out if args.site_out is not None else \
         out / f"{args.site.stem}_calibrated.toml"
-    soil_for, soil_label, _ = predict_site._soil_provider(args, parser, site)
+    soil_for, soil_label, *_ = predict_site._soil_provider(args, site)
     logger.info("soil: %s", soil_label)
     progress = not args.quiet
     result = prediction.predict(site, soil_for(site), base_dir=args.site.parent,
