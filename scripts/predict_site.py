@@ -45,7 +45,7 @@ import numpy as np
 from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
-from coupling._atomic import staged_folder
+from coupling._atomic import staged_folder, write_manifest
 from coupling._console import configure_logging
 from coupling.site import defaulted_sections
 from coupling.soil_frf import plausibility as soil_frf_plausibility
@@ -146,7 +146,73 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no progress bars, warnings only")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="also log Dask's cluster messages (scheduler, workers)")
+    _add_spread_options(parser)
     return parser
+
+
+# ---- prediction bands and parameter uncertainty (issue 15: coupling.ensemble, .uncertainty)
+
+def _add_spread_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("spread (docs/calibration.md)")
+    group.add_argument("--passages", type=int, default=None, metavar="N",
+                       help="also N passages over roughness realisations (seeds seed..seed+N-1) "
+                            "sharing the coupled solve: 5/50/95 %% of every metric and band, the "
+                            "UNI 9614 statistic, the expected level from the PSDs; in "
+                            "OUT/ensemble/")
+    group.add_argument("--uncertainty", type=Path, default=None, metavar="STUDY.toml",
+                       help="parameter study instead of one prediction: site keys with "
+                            "distributions, Latin hypercube samples (runs on Dask as --sweep); "
+                            "percentile bands and a sensitivity ranking in OUT/uncertainty/")
+
+
+def _read_spread_options(args: argparse.Namespace, site: dict):
+    """Check --passages and read --uncertainty before any work; the study or None."""
+    from coupling import uncertainty
+
+    if args.passages is not None and args.passages < 2:
+        raise ValueError(f"--passages must be an integer >= 2, got {args.passages}")
+    if args.uncertainty is not None and args.sweep is not None:
+        raise ValueError("--uncertainty and --sweep are two studies: run them one at a time")
+    if args.uncertainty is None:
+        return None
+    return uncertainty.read_study(args.uncertainty, site,
+                                  optional_keys=prediction.optional_site_keys())
+
+
+def _run_uncertainty(args, site, study, soil, soil_for, out: Path) -> int:
+    from coupling import uncertainty
+
+    folder = out / "uncertainty"
+    options = dict(soil_for=soil_for, base_dir=args.site.parent, duration_s=args.duration_s,
+                   check=lambda variant: _check_sites(args, [variant]))
+    if args.workers == 0 and args.scheduler is None:
+        result = uncertainty.run_study(site, study, soil, **options)
+    else:
+        with dask_client(args.scheduler, workers=args.workers) as client:
+            result = uncertainty.run_study(site, study, soil, client=client, **options)
+    with staged_folder(folder) as stage:  # published as a whole, or not at all
+        files = uncertainty.write_study(result, stage, figures=not args.no_figures)
+        write_manifest(stage, [stage / name for _, name in files])
+    for name, key, rho, _ in result.sensitivity():
+        logger.info("%s: %s rho = %+.2f", name, key, rho)
+    logger.info("wrote %s", folder)
+    return 0
+
+
+def _run_passages(args, result, out: Path) -> None:
+    from coupling import ensemble
+
+    folder = out / "ensemble"
+    for name in result.receivers:
+        setup = ensemble.ensemble_setup(result, name)
+        run = ensemble.run_ensemble(setup, args.passages)
+        target = folder if len(result.receivers) == 1 else folder / name
+        with staged_folder(target) as stage:  # published as a whole, or not at all
+            files = ensemble.write_ensemble(run, stage, figures=not args.no_figures)
+            write_manifest(stage, [stage / n for _, n in files])
+        s = run.scalar_statistics()["ppv_mm_s"]
+        logger.info("%s: PPV over %d passages 5/50/95 %% = %.4g / %.4g / %.4g mm/s", name,
+                    run.size, s["p5"], s["p50"], s["p95"])
 
 
 def stokes_soil_for_site(site: dict, coupling: CouplingSite, frequency_hz: np.ndarray,
@@ -321,7 +387,8 @@ def _check_arguments(args: argparse.Namespace, parser: argparse.ArgumentParser) 
     if args.workers is not None and args.workers < 0:
         parser.error(f"--workers must be >= 0 (0: the sweep's values one after another, without Dask), "
                      f"got {args.workers}")
-    if (args.workers is not None or args.scheduler is not None) and args.sweep is None:
+    if (args.workers is not None or args.scheduler is not None) and args.sweep is None \
+            and args.uncertainty is None:  # --uncertainty: a study on Dask too (issue 15)
         parser.error("--workers and --scheduler apply to --sweep only (a single prediction runs in this "
                      "process); add --sweep or drop them")
     if args.measured_channel is not None and args.measured_channel < 0:
@@ -442,6 +509,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         study = sweep.parse_sweep(args.sweep, site, optional_keys=prediction.optional_site_keys())
     sites = [site] if study is None else [sweep.apply(site, study.key, v) for v in study.values]
     _check_sites(args, sites)
+    uncertain = _read_spread_options(args, site)
     coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
     out = _out_folder(args, coupling.name)
     record = None
@@ -461,6 +529,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         else:
             soil.to_csv(args.save_soil)
     progress = not args.quiet
+    if uncertain is not None:
+        return _run_uncertainty(args, site, uncertain, soil, soil_for if recomputable else None, out)
     if study is not None:
         folder = out / ("sweep_" + study.key.replace(".", "_").replace("[", "").replace("]", ""))
         options = dict(soil_for=soil_for if recomputable else None, base_dir=args.site.parent,
@@ -484,6 +554,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                        progress=progress,
                                        soil_csv=soil.attrs.get("model") == "stokes" and args.frf is None,
                                        notes=notes)
+    if args.passages is not None:
+        _run_passages(args, result, out)
     for name in result.receivers:  # the summary on stdout, the log on stderr
         m = result.metrics[name]
         print(f"{name}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max running RMS {1e3 * m.max_rms_slow_m_s:.4g} "
