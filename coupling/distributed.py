@@ -9,6 +9,10 @@ which is what two tasks side by side need; Dask's nanny sets ``OMP_NUM_THREADS=1
 scheduler (``tcp://host:8786``) or by the JSON file a scheduler writes with ``--scheduler-file``.
 The libraries take a ``client`` argument and never start a cluster themselves; scripts call
 `dask_client`.
+
+Each local worker declares its memory limit as the Dask resource ``MEMORY`` (bytes), by which the
+3D FEM bands are routed (`fem.parallel`); on a cluster of your own, start each worker with
+``--resources MEMORY=<bytes>`` to the same effect.
 """
 
 from __future__ import annotations
@@ -49,7 +53,8 @@ def dask_client(scheduler: str | os.PathLike | None = None, *, workers: int | No
         ``scheduler``.
     memory_limit : str or float, default: "auto"
         Memory limit per local worker (Dask's ``"auto"``: the machine's memory divided among
-        the workers); a worker above 95 % of it is restarted by its nanny.
+        the workers); a worker above 95 % of it is restarted by its nanny. Each local worker also
+        declares it as the resource ``MEMORY`` (bytes; `fem.parallel.MEMORY_RESOURCE`).
 
     Yields
     ------
@@ -77,7 +82,11 @@ def dask_client(scheduler: str | os.PathLike | None = None, *, workers: int | No
     n = local_workers() if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=memory_limit,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
+    from distributed.worker_memory import parse_memory_limit
+
+    per_worker = parse_memory_limit(memory_limit, 1, logger=logger)  # what each worker takes, bytes
+    resources = {"MEMORY": float(per_worker)} if per_worker else None
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=per_worker,
+                      resources=resources, dashboard_address=":0") as cluster, Client(cluster) as client:
         logger.info("dask: local cluster of %d single-threaded workers", n)
         yield client

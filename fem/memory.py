@@ -34,7 +34,7 @@ from ._validation import check_choice, check_positive
 from .solvers import SOLVERS, available_memory_bytes
 
 __all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "InsufficientMemoryError", "memory_limit_bytes",
-           "dofs_from_nodes", "pardiso_bytes", "solve_memory_bytes", "check_memory"]
+           "dofs_from_nodes", "pardiso_bytes", "solve_memory_bytes", "check_memory", "band_fix_advice"]
 
 BYTES_PER_DOF = 14e3
 AMG_BYTES_PER_DOF = 2e3
@@ -119,3 +119,17 @@ def check_memory(what: str, required_bytes: float, *, limit_bytes: float | None 
             f"{what} needs about {required_bytes / 1e9:.1f} GB, more than the memory limit of "
             f"{limit / 1e9:.1f} GB (--memory-limit-gb in the scripts, {ENVIRONMENT_VARIABLE}; default 80 % "
             "of the memory available now)" + (f"; {change}" if change else ""))
+
+
+def band_fix_advice(required_bytes: float) -> str:
+    """The three ways out for a 3D band that does not fit, for a refusal message.
+
+    A worker whose memory is at least the estimate (rounded up to whole GB) and that declares it to
+    the scheduler (`fem.parallel` routes each band by its ``MEMORY`` resource), the 2.5D section
+    model, which needs a fraction of the 3D model's memory, or a lower top frequency.
+    """
+    gigabytes = max(1, math.ceil(required_bytes / 1e9))
+    return (f"run it on a Dask worker with at least {gigabytes} GB that declares it "
+            f"(dask worker SCHEDULER --nthreads 1 --memory-limit {gigabytes}GB --resources MEMORY={gigabytes}e9), "
+            "or set [fem] model = \"fem2.5d\" (the 2.5D section model), or lower fem.frequency_max_hz "
+            "and fem.bands_hz")

@@ -29,6 +29,20 @@ Before a band's model is assembled on a worker its memory is estimated from the 
 count (`fem.memory`) and compared with the worker's memory limit (Dask's, or the process's
 default limit): a band that would not fit is refused with the estimate instead of dying in the
 middle of a factorisation.
+
+**Routing by memory.** On a cluster whose workers differ, each band's tasks state their memory
+estimate to the scheduler as a Dask resource, ``resources={"MEMORY": bytes}`` (`MEMORY_RESOURCE`),
+and each worker declares what it has (``dask worker ... --resources MEMORY=64e9``; the local
+cluster of `coupling.distributed.dask_client` declares each worker's memory limit). Dask then
+runs a band's chunks only on workers whose declared memory covers the estimate, and no more of
+them at once on a worker than its declaration holds: the 300 Hz band goes to the big machine while
+the small ones solve the low bands. The estimate is made on the client from the band's mesh
+before anything is submitted; a band that no worker can hold is refused there, with the estimate
+and the fixes (a worker with that many GB, ``[fem] model = "fem2.5d"``, a lower
+``frequency_max_hz``: `fem.memory.band_fix_advice`), instead of waiting forever for a worker that
+will not come. Workers that declare no ``MEMORY`` get no 3D band task as soon as one worker
+declares it; when none does, bands go anywhere and are checked against the largest worker's Dask
+memory limit. A worker's own guard compares with its declaration (else its Dask memory limit).
 """
 
 from __future__ import annotations
@@ -45,12 +59,12 @@ import scipy.sparse as sp
 from mesh.atomic import array_digest, atomic_path
 
 from .damping import DampingModel
-from .memory import check_memory, dofs_from_nodes, solve_memory_bytes
+from .memory import InsufficientMemoryError, band_fix_advice, check_memory, dofs_from_nodes, solve_memory_bytes
 from .memory import memory_limit_bytes as default_memory_limit
 from .reduced import CHUNK_FREQUENCIES, DEFAULT_TOLERANCE, SWEEPS, ReducedSweep
 
-__all__ = ["BandJob", "DEFAULT_CHUNK_FREQUENCIES", "plan_chunks", "solve_chunk", "run_chunks", "release_model",
-           "checkpoint_path", "save_frequency", "load_frequency"]
+__all__ = ["BandJob", "DEFAULT_CHUNK_FREQUENCIES", "MEMORY_RESOURCE", "plan_chunks", "band_memory", "band_resources",
+           "solve_chunk", "run_chunks", "release_model", "checkpoint_path", "save_frequency", "load_frequency"]
 
 logger = logging.getLogger(__name__)
 
@@ -58,6 +72,9 @@ logger = logging.getLogger(__name__)
 #: 60-frequency band evenly and a kill loses little, large enough for factorisation reuse. Reduced:
 #: long chunks (`fem.reduced.CHUNK_FREQUENCIES`).
 DEFAULT_CHUNK_FREQUENCIES = {"reduced": CHUNK_FREQUENCIES, "per_frequency": 6}
+
+#: The Dask worker resource, bytes, by which 3D band tasks are routed (see the module docstring).
+MEMORY_RESOURCE = "MEMORY"
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,13 +154,78 @@ class _ModelCache:
 
 
 def _worker_memory_limit() -> float | None:
+    """This Dask worker's memory: its declared `MEMORY_RESOURCE`, else its Dask memory limit
+    (``None`` outside a worker, or for a worker without either)."""
     try:
         from distributed import get_worker
 
-        limit = get_worker().memory_manager.memory_limit
-    except (ImportError, ValueError, AttributeError):  # not inside a Dask worker
+        worker = get_worker()
+    except (ImportError, ValueError):  # not inside a Dask worker
         return None
+    declared = (getattr(worker, "state", None) and worker.state.total_resources or {}).get(MEMORY_RESOURCE)
+    if declared:
+        return float(declared)
+    limit = getattr(getattr(worker, "memory_manager", None), "memory_limit", None)
     return float(limit) if limit else None
+
+
+def band_memory(job: BandJob, mesh, limit_bytes: float) -> tuple[str, int, float]:
+    """``(solver, dofs, estimated peak bytes)`` of ``job``'s band on ``mesh`` (`fem.memory`), the
+    ``"auto"`` solver chosen as it would be under ``limit_bytes``."""
+    dofs = dofs_from_nodes(mesh.skfem.nvertices, order=job.order)
+    solver, required = solve_memory_bytes(dofs, solver=job.solver, precision=job.precision, order=job.order,
+                                          limit_bytes=limit_bytes, sweep=job.sweep)
+    return solver, dofs, required
+
+
+def _describe(job: BandJob, mesh, dofs: int, solver: str) -> str:
+    return (f"the FEM band <= {job.f_max_hz:g} Hz ({mesh.skfem.nvertices:,} nodes, about {dofs:,} dofs, "
+            f"solver {solver})")
+
+
+def _other_fixes(job: BandJob) -> str:
+    return ("lower mesh.elements_per_wavelength, use fem.precision = \"single\""
+            + (" or fem.sweep = \"per_frequency\" (no reduced basis)" if job.sweep == "reduced" else ""))
+
+
+def band_resources(job: BandJob, mesh, client) -> dict[str, float] | None:
+    """The Dask resources of ``job``'s chunk tasks, checked against the cluster's workers first.
+
+    Returns ``{MEMORY_RESOURCE: estimate_bytes}`` when at least one worker declares the resource,
+    ``None`` when none does (then the estimate is checked against the largest Dask memory limit).
+
+    Raises
+    ------
+    fem.memory.InsufficientMemoryError
+        No worker declares (or, without declarations, has) the memory the band needs; the message
+        gives the estimate and the fixes.
+    """
+    workers = client.scheduler_info(n_workers=-1)["workers"]
+    declared = {address: float(info.get("resources", {})[MEMORY_RESOURCE]) for address, info in workers.items()
+                if MEMORY_RESOURCE in info.get("resources", {})}
+    limits = [float(info["memory_limit"]) for info in workers.values() if info.get("memory_limit")]
+    capacity = max(declared.values()) if declared else max(limits) if limits else None
+    limit = job.memory_limit_bytes or capacity
+    if limit is None:  # workers without any memory limit: the worker-side guard decides
+        return None
+    solver, dofs, required = band_memory(job, mesh, limit)
+    what = _describe(job, mesh, dofs, solver)
+    if not declared:
+        check_memory(what, required, limit_bytes=limit,
+                     change=f"{band_fix_advice(required)}; or {_other_fixes(job)}")
+        return None
+    if job.memory_limit_bytes is not None and required > job.memory_limit_bytes:
+        check_memory(what, required, limit_bytes=job.memory_limit_bytes,
+                     change=f"{band_fix_advice(required)}; or {_other_fixes(job)}")
+    if required > capacity:
+        raise InsufficientMemoryError(
+            f"{what} needs about {required / 1e9:.1f} GB, more than any Dask worker declares: the largest "
+            f"{MEMORY_RESOURCE} resource of the {len(declared)} workers that declare one is {capacity / 1e9:.1f} GB "
+            f"(of {len(workers)} workers); {band_fix_advice(required)}; or {_other_fixes(job)}")
+    fitting = sum(memory >= required for memory in declared.values())
+    logger.info("%s: about %.1f GB, routed to the %d of %d workers that declare that much %s", what,
+                required / 1e9, fitting, len(workers), MEMORY_RESOURCE)
+    return {MEMORY_RESOURCE: required}
 
 
 def _build_model(job: BandJob, mesh):
@@ -152,15 +234,9 @@ def _build_model(job: BandJob, mesh):
     from .model import HarmonicModel
 
     limit = job.memory_limit_bytes or _worker_memory_limit() or default_memory_limit()
-    dofs = dofs_from_nodes(mesh.skfem.nvertices, order=job.order)
-    solver, required = solve_memory_bytes(dofs, solver=job.solver, precision=job.precision, order=job.order,
-                                          limit_bytes=limit, sweep=job.sweep)
-    check_memory(f"the FEM band <= {job.f_max_hz:g} Hz ({mesh.skfem.nvertices:,} nodes, about {dofs:,} dofs, "
-                 f"solver {solver})", required, limit_bytes=limit,
-                 change="lower fem.bands_hz / fem.frequency_max_hz or mesh.elements_per_wavelength, use "
-                        "fem.precision = \"single\"" + (" or fem.sweep = \"per_frequency\" (no reduced basis)"
-                                                        if job.sweep == "reduced" else "")
-                        + ", or give each worker more memory")
+    solver, dofs, required = band_memory(job, mesh, limit)
+    check_memory(_describe(job, mesh, dofs, solver), required, limit_bytes=limit,
+                 change=f"{band_fix_advice(required)}; or {_other_fixes(job)}")
     model = HarmonicModel.from_mesh(mesh, order=job.order, damping=job.damping, solver=job.solver,
                                     precision=job.precision,
                                     reuse_iterations=job.reuse_iterations if job.sweep == "per_frequency" else 0)
@@ -183,7 +259,7 @@ def solve_chunk(job: BandJob, mesh, frequencies_hz: np.ndarray) -> dict:
         ``solver`` (name), ``factorizations`` (in this chunk), ``dofs``; ``build_s`` (time spent
         building the band's model for this chunk: 0 when the worker had it) and ``solve_s``;
         ``cpu_s`` and ``wall_s`` of the whole call (CPU time over wall time: the share of a core the
-        task had); ``reduced``: the reduced sweep's ``basis_size``, ``expansion_hz`` (the
+        task had); ``worker``: the Dask worker's address (``None`` in this process); ``reduced``: the reduced sweep's ``basis_size``, ``expansion_hz`` (the
         frequencies factored) and ``largest_residual`` (empty for the per-frequency sweep).
     """
     if job.sweep not in SWEEPS:
@@ -216,9 +292,18 @@ def solve_chunk(job: BandJob, mesh, frequencies_hz: np.ndarray) -> dict:
             invert[k], receiver[k] = values[:nd], values[nd:].reshape(nr, nd)
     return {"frequency_hz": frequencies, "invert": invert, "receiver": receiver, "solver": model.solver.name,
             "factorizations": getattr(model.solver, "factorizations", 0) - before, "dofs": model.problem.size,
-            "reduced": reduced,
+            "reduced": reduced, "worker": _worker_address(),
             "build_s": t1 - t0 if built else 0.0, "solve_s": time.perf_counter() - t1,
             "cpu_s": time.process_time() - cpu0, "wall_s": time.perf_counter() - t0}
+
+
+def _worker_address() -> str | None:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return None
 
 
 def release_model() -> None:
@@ -231,7 +316,8 @@ def run_chunks(job: BandJob, mesh, chunks: list[np.ndarray], *, client=None) -> 
 
     Without a ``client``, in order in this process. With one, as Dask tasks: the mesh is
     scattered to every worker once, results come in the order they finish, and the workers'
-    models are released when the band is done (or abandoned).
+    models are released when the band is done (or abandoned). The tasks carry the band's memory
+    estimate as a resource (`band_resources`: routing by memory, refusal when no worker fits).
     """
     if client is None:
         try:
@@ -242,8 +328,9 @@ def run_chunks(job: BandJob, mesh, chunks: list[np.ndarray], *, client=None) -> 
         return
     from distributed import as_completed
 
+    resources = band_resources(job, mesh, client)
     shared = client.scatter(mesh, broadcast=True, hash=False)
-    futures = [client.submit(solve_chunk, job, shared, chunk, pure=False) for chunk in chunks]
+    futures = [client.submit(solve_chunk, job, shared, chunk, pure=False, resources=resources) for chunk in chunks]
     try:
         for future in as_completed(futures):
             yield future.result()

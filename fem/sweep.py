@@ -155,7 +155,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
         factorizations = 0
         timing = timings[f"{edge:g} Hz"] = {"build_s": [], "solve_s": 0.0, "cpu_s": 0.0, "wall_s": 0.0,
                                          "chunks": len(todo), "dofs": 0, "expansion_hz": [],
-                                         "largest_residual": 0.0}
+                                         "largest_residual": 0.0, "workers": []}
         for result in run_chunks(job, tm, todo, client=client):
             for f, invert, receiver in zip(result["frequency_hz"], result["invert"], result["receiver"]):
                 if float(f) not in results:  # a frequency stored before keeps its file
@@ -165,6 +165,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
             provenance["solver"].add(result["solver"])
             factorizations += result["factorizations"]
             timing["dofs"] = result["dofs"]
+            if result["worker"] is not None and result["worker"] not in timing["workers"]:
+                timing["workers"].append(result["worker"])
             for name in ("solve_s", "cpu_s", "wall_s"):
                 timing[name] += result[name]
             if result["build_s"] > 0:  # this task built the band's model on its worker

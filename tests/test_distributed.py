@@ -279,7 +279,9 @@ def test_fem_memory_guard_refuses_before_assembly(fem_serial, tmp_path):
 
     site, _, mesh_cache = fem_serial
     with pytest.raises(InsufficientMemoryError, match=r"the FEM band <= 60 Hz \(.* nodes, about .* dofs, solver "
-                                                      r"\w+\) needs about .* GB, more than the memory limit of 0.0 GB"):
+                                                      r"\w+\) needs about .* GB, more than the memory limit of 0.0 GB"
+                                                      r".*a Dask worker with at least 1 GB that declares it.*"
+                                                      r"\[fem\] model = \"fem2.5d\".*lower fem.frequency_max_hz"):
         compute_soil_frf(site, cache_dir=tmp_path, mesh_cache_dir=mesh_cache, progress=False,
                          memory_limit_bytes=1e6)
 
@@ -310,3 +312,95 @@ def test_with_factorisation_reuse_dask_and_serial_agree_to_the_gmres_tolerance(c
     runs = [compute_soil_frf(site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False, chunk_frequencies=3,
                              client=c) for c in (None, client)]
     _same_frf(*runs, tolerance=1e-7)  # GMRES stops at a relative residual of 1e-8
+
+
+# ---------------------------------------------------------------------------- routing bands by memory
+
+def _memory_cluster(*memory_bytes):
+    """A local cluster of single-threaded worker processes, each declaring its MEMORY resource."""
+    from distributed import Nanny, Scheduler, SpecCluster
+
+    workers = {f"w{i}": {"cls": Nanny, "options": {"nthreads": 1, "resources": {"MEMORY": m}}}
+               for i, m in enumerate(memory_bytes)}
+    return SpecCluster(workers=workers, scheduler={"cls": Scheduler, "options": {"dashboard_address": ":0"}})
+
+
+@pytest.mark.slow  # two worker processes solve six frequencies of the tiny band: 100 s on the shared machine
+def test_a_band_runs_only_on_the_worker_that_declares_the_memory_it_needs(fem_serial):
+    """Two workers, 1 MB and 1 TB declared: every chunk of the tiny band goes to the big one, and
+    gives the serial numbers."""
+    from distributed import Client
+
+    from fem.sweep import compute_soil_frf
+
+    site, serial, mesh_cache = fem_serial
+    with _memory_cluster(1e6, 1e12) as cluster, Client(cluster) as c:
+        resources = {address: info["resources"]["MEMORY"]
+                     for address, info in c.scheduler_info(n_workers=-1)["workers"].items()}
+        big = max(resources, key=resources.get)
+        first = serial.frequency_hz[:6]  # the serial run's first two chunks
+        routed = compute_soil_frf(site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False,
+                                  chunk_frequencies=3, client=c, frequencies_hz=first)
+    (timing,) = json.loads(routed.attrs["timings"]).values()
+    assert timing["chunks"] == 2 and timing["workers"] == [big]
+    np.testing.assert_allclose(routed.invert_m_per_n, serial.invert_m_per_n[:6], rtol=0,
+                               atol=1e-11 * np.abs(serial.invert_m_per_n).max())
+
+
+class _StubClient:
+    """What `fem.parallel.band_resources` reads of a client: the scheduler's view of its workers."""
+
+    def __init__(self, workers):
+        self.workers = workers
+
+    def scheduler_info(self, n_workers=5):
+        return {"workers": self.workers}
+
+
+def _tiny_band(fem_serial):
+    import mesh as mesh_pkg
+    from fem.parallel import BandJob
+    from fem.settings import FemSettings
+
+    site, _, mesh_cache = fem_serial
+    domain = mesh_pkg.TunnelDomain.from_site(site)
+    band_mesh = mesh_pkg.build(domain, 60.0, settings=mesh_pkg.MeshSettings.from_site(site), band_min_hz=20.0,
+                               cache_dir=mesh_cache)
+    settings = FemSettings.from_site(site)
+    job = BandJob(key="tiny", f_max_hz=60.0, order=1, damping=settings.damping_model, solver="pardiso",
+                  precision="double", reuse_iterations=0, distance_m=np.array([0.0]), footprint_length_m=0.2,
+                  footprint_width_m=0.3, receiver_xy_m=np.zeros((0, 2)))
+    return job, band_mesh
+
+
+def test_band_resources_state_the_estimate_and_refuse_what_no_worker_holds(fem_serial):
+    from fem.memory import InsufficientMemoryError
+    from fem.parallel import band_memory, band_resources
+
+    job, band_mesh = _tiny_band(fem_serial)
+    _, dofs, required = band_memory(job, band_mesh, 1e12)
+    assert dofs == 3 * band_mesh.skfem.nvertices
+    declared = {"tcp://a:1": {"resources": {"MEMORY": 0.5 * required}, "memory_limit": 4e9},
+                "tcp://b:1": {"resources": {"MEMORY": 2.0 * required}, "memory_limit": 4e9},
+                "tcp://c:1": {"resources": {}, "memory_limit": 64e9}}
+    assert band_resources(job, band_mesh, _StubClient(declared)) == {"MEMORY": required}
+    small = {k: v for k, v in declared.items() if k != "tcp://b:1"}
+    gigabytes = max(1, int(np.ceil(required / 1e9)))
+    with pytest.raises(InsufficientMemoryError,
+                       match=rf"needs about {required / 1e9:.1f} GB, more than any Dask worker declares: the "
+                             rf"largest MEMORY resource of the 1 workers that declare one is "
+                             rf"{0.5 * required / 1e9:.1f} GB \(of 2 workers\); run it on a Dask worker with at "
+                             rf"least {gigabytes} GB .*--resources MEMORY={gigabytes}e9.*fem2.5d"):
+        band_resources(job, band_mesh, _StubClient(small))
+    # no worker declares MEMORY: no resource, checked against the largest Dask memory limit
+    undeclared = {"tcp://a:1": {"resources": {}, "memory_limit": 2.0 * required}}
+    assert band_resources(job, band_mesh, _StubClient(undeclared)) is None
+    undeclared["tcp://a:1"]["memory_limit"] = 0.5 * required
+    with pytest.raises(InsufficientMemoryError, match="more than the memory limit .*fem2.5d"):
+        band_resources(job, band_mesh, _StubClient(undeclared))
+
+
+def test_local_cluster_workers_declare_their_memory_limit():
+    with dask_client(workers=1, memory_limit=3e9) as c:
+        (info,) = c.scheduler_info(n_workers=-1)["workers"].values()
+    assert info["resources"] == {"MEMORY": 3e9} and info["memory_limit"] == 3e9
