@@ -31,6 +31,7 @@ from .params import ALGORITHMS_3D, FullSpaceDomain, MeshSettings, TunnelDomain
 from .report import (MeshReport, RegionEdges, edge_lengths, over_bound_note, radius_ratio,
                      tet_volumes)
 from .sizing import SizeField, SizeRule, absorbing_thickness, size_rule
+from .structured import grid_axes, structured_meshio
 from .tunnel_mesh import TunnelMesh, from_meshio
 
 __all__ = ["build", "build_full_space", "plan_tunnel", "plan_full_space", "load"]
@@ -157,6 +158,8 @@ def build(domain: TunnelDomain, f_max_hz: float, *, settings: MeshSettings | Non
     """
     settings = MeshSettings() if settings is None else settings
     layout, rule = plan_tunnel(domain, f_max_hz, settings=settings, band_min_hz=band_min_hz)
+    if settings.soil_mesh == "structured":
+        return _build_structured(layout, rule, settings, domain.materials)
     return _build(layout, rule, settings, domain.materials, cache_dir, threads)
 
 
@@ -171,6 +174,9 @@ def build_full_space(domain: FullSpaceDomain, f_max_hz: float, *,
     ``load_node`` is the node at the origin.
     """
     settings = MeshSettings() if settings is None else settings
+    if settings.soil_mesh != "unstructured":
+        raise ValueError(f"mesh.soil_mesh = {settings.soil_mesh!r} is invalid for the no-tunnel validation domain: "
+                         "it is meshed by Gmsh only; use soil_mesh = \"unstructured\"")
     layout, rule = plan_full_space(domain, f_max_hz, settings=settings, band_min_hz=band_min_hz)
     return _build(layout, rule, settings, domain.materials, cache_dir, threads)
 
@@ -270,6 +276,31 @@ def _build(layout: Layout, rule: SizeRule, settings: MeshSettings, materials, ca
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def _build_structured(layout: Layout, rule: SizeRule, settings: MeshSettings, materials) -> TunnelMesh:
+    """The polar grid of `mesh.structured` (numpy, a second or two: not cached)."""
+    t0 = time.perf_counter()
+    msh = structured_meshio(layout, rule)
+    t1 = time.perf_counter()
+    tm = from_meshio(msh, layout=layout, rule=rule, materials=materials)
+    key = _cache.cache_key(layout, rule, settings, "structured")
+    report = _report(tm, settings, key, 0.0, t1 - t0, time.perf_counter() - t0)
+    report.notes[:] = [_grid_note(layout, rule)]
+    return dataclasses.replace(tm, report=report)
+
+
+def _grid_note(layout: Layout, rule: SizeRule) -> str:
+    """The structured grid's largest spacings in the study soil against the bound."""
+    radii, angles, lengths = grid_axes(layout, rule)
+    study_r = radii[(radii >= layout.lining_outer_radius_m - 1e-9) & (radii <= layout.study_radius_m + 1e-9)]
+    study_z = lengths[lengths <= layout.study_length_m + 1e-9]
+    chord = 2.0 * layout.study_radius_m * np.sin(0.5 * np.diff(angles)).max()
+    largest = max(np.diff(study_r).max(), np.diff(study_z).max(), chord)
+    return (f"structured grid {len(radii)} x {len(angles)} x {len(lengths)} nodes (r, angle, z): largest study-soil "
+            f"spacing {largest:.4g} m = {largest / rule.bound_m:.3f} x the bound {rule.bound_m:.4g} m (radial "
+            f"{np.diff(study_r).max():.4g}, chord at the study radius {chord:.4g}, axial {np.diff(study_z).max():.4g} m); "
+            "the tetrahedra's face and body diagonals (up to sqrt 3 x the spacing) are the longer edges above")
 
 
 def _physical_groups(gmsh, entities) -> None:

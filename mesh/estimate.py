@@ -30,6 +30,7 @@ from .build import plan_tunnel
 from .lining import lining_grid
 from .params import MeshSettings, TunnelDomain
 from .sizing import SizeField
+from .structured import grid_axes
 
 __all__ = ["NODE_DENSITY_FACTOR", "MESHING_BYTES_PER_NODE", "estimate_nodes",
            "estimate_tunnel_mesh"]
@@ -75,5 +76,8 @@ def estimate_tunnel_mesh(domain: TunnelDomain, f_max_hz: float, *, settings: Mes
     """
     settings = MeshSettings() if settings is None else settings
     layout, rule = plan_tunnel(domain, f_max_hz, settings=settings, band_min_hz=band_min_hz)
-    nodes = estimate_nodes(layout, rule)
+    if settings.soil_mesh == "structured":  # exact: the grid's axes are known before it is built
+        nodes = math.prod(len(axis) for axis in grid_axes(layout, rule))
+    else:
+        nodes = estimate_nodes(layout, rule)
     return {"nodes": nodes, "meshing_bytes": MESHING_BYTES_PER_NODE * nodes}

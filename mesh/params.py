@@ -326,6 +326,8 @@ class ModelExtent:
 
 
 ALGORITHMS_3D = {"hxt": 10, "delaunay": 1, "frontal": 4}
+#: ``[mesh] soil_mesh``: Gmsh with the structured lining, or the polar grid of `mesh.structured`.
+SOIL_MESHES = ("unstructured", "structured")
 
 
 @dataclass(frozen=True)
@@ -363,6 +365,10 @@ class MeshSettings:
     absorbing_elements_per_wavelength : float, default: 3.0
         Upper limit of the element size in the absorbing zone, ``p Vs_min / (n_a f_max)``, so
         that waves are still carried (and damped) there rather than reflected by a coarse mesh.
+    soil_mesh : {"unstructured", "structured"}, default: "unstructured"
+        ``"unstructured"``: Gmsh, asked for ``size_factor`` of the bound, with the structured
+        lining of `mesh.lining`. ``"structured"``: the polar grid of `mesh.structured`, whose grid
+        spacings meet the bound itself (no ``size_factor``; one soil layer in the model only).
     """
 
     elements_per_wavelength: float = 8.0
@@ -374,6 +380,7 @@ class MeshSettings:
     footprint_elements: int = 2
     growth_rate: float = 0.15
     absorbing_elements_per_wavelength: float = 3.0
+    soil_mesh: str = "unstructured"
 
     def __post_init__(self):
         object.__setattr__(self, "elements_per_wavelength", v.positive(
@@ -394,6 +401,7 @@ class MeshSettings:
             "mesh.growth_rate", self.growth_rate, "-", 0.0, 1.0, low_open=True))
         object.__setattr__(self, "absorbing_elements_per_wavelength", v.positive(
             "mesh.absorbing_elements_per_wavelength", self.absorbing_elements_per_wavelength, "-"))
+        v.choice("mesh.soil_mesh", self.soil_mesh, SOIL_MESHES)
         if self.absorbing_elements_per_wavelength > self.elements_per_wavelength:
             raise ValueError(
                 f"mesh.absorbing_elements_per_wavelength = {self.absorbing_elements_per_wavelength}"
