@@ -151,10 +151,42 @@ def receiver_operator(mesh: MeshTet, element, dofs: Dofs, receiver_xy_m: np.ndar
 
 
 def _locate(mesh: MeshTet, points: np.ndarray, tolerance_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Element and reference coordinates of each point (the least-outside of the nearest elements)."""
+    """Element and reference coordinates of each point (the least-outside of the nearest elements).
+
+    The candidates are the elements with the 24 nearest centroids; a point that none of them holds
+    is searched again among 128 and then 512 (the long cells of a structured grid, `mesh.structured`,
+    put a point's element farther down the list of centroids than an isotropic mesh does).
+    """
     centroids = mesh.p[:, mesh.t].mean(axis=1).T
-    _, candidates = cKDTree(centroids).query(points.T, k=min(24, mesh.nelements))
-    candidates = np.atleast_2d(candidates)
+    tree = cKDTree(centroids)
+    cells = np.empty(points.shape[1], dtype=np.int64)
+    local = np.empty((3, points.shape[1]))
+    worst = np.full(points.shape[1], -np.inf)
+    size = np.zeros(points.shape[1])
+    todo = np.arange(points.shape[1])
+    for count in (24, 128, 512):
+        c, l, w, s = _nearest_elements(mesh, tree, points[:, todo], min(count, mesh.nelements))
+        better = w > worst[todo]
+        chosen = todo[better]
+        cells[chosen], local[:, chosen], worst[chosen], size[chosen] = c[better], l[:, better], w[better], s[better]
+        todo = todo[worst[todo] < 0]
+        if todo.size == 0 or count >= mesh.nelements:
+            break
+    if np.any(worst < 0):
+        # distance outside ~ -margin * element size
+        outside = -np.minimum(worst, 0) * size
+        if outside.max() > tolerance_m:
+            k = int(outside.argmax())
+            raise ValueError(f"point {points[:, k].tolist()} m lies about {outside[k]:.3g} m outside the mesh "
+                             f"(tolerance_m {tolerance_m:g} m)")
+    return cells, local
+
+
+def _nearest_elements(mesh: MeshTet, tree, points: np.ndarray, count: int):
+    """Among the ``count`` elements with the nearest centroids, each point's least-outside one:
+    ``(cells, reference coordinates (3, n), smallest barycentric coordinate, element size)``."""
+    _, candidates = tree.query(points.T, k=count)
+    candidates = np.atleast_2d(candidates).reshape(points.shape[1], -1)
     corners = mesh.p[:, mesh.t[:, candidates]]  # (3, 4, npts, k)
     origin = corners[:, 0]
     jac = np.stack([corners[:, 1] - origin, corners[:, 2] - origin, corners[:, 3] - origin], axis=-1)
@@ -165,15 +197,5 @@ def _locate(mesh: MeshTet, points: np.ndarray, tolerance_m: float) -> tuple[np.n
     margin = bary.min(axis=-1)
     best = margin.argmax(axis=1)
     index = np.arange(points.shape[1])
-    cells = candidates[index, best]
-    local = ref[index, best].T  # (3, npts)
-    worst = margin[index, best]
-    if np.any(worst < 0):
-        # distance outside ~ -margin * element size
-        size = np.linalg.norm(jac[index, best], axis=(1, 2)) / np.sqrt(3)
-        outside = -np.minimum(worst, 0) * size
-        if outside.max() > tolerance_m:
-            k = int(outside.argmax())
-            raise ValueError(f"point {points[:, k].tolist()} m lies about {outside[k]:.3g} m outside the mesh "
-                             f"(tolerance_m {tolerance_m:g} m)")
-    return cells, local
+    size = np.linalg.norm(jac[index, best], axis=(1, 2)) / np.sqrt(3)
+    return candidates[index, best], ref[index, best].T, margin[index, best], size
