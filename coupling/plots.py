@@ -125,12 +125,15 @@ def plot_spectra(path, series: Sequence[tuple[str, np.ndarray, np.ndarray]], *, 
 
 def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, title: str,
                      ylabel: str = "velocity level (dB re 1e-9 m/s)",
-                     incomplete: np.ndarray | None = None) -> Path:
+                     incomplete: np.ndarray | None = None,
+                     limits: Mapping[str, np.ndarray] | None = None) -> Path:
     """One-third-octave band levels as grouped bars over the nominal band centres.
 
     NaN levels (bands outside the predicted frequency range) draw no bar but a note; bands in
     `incomplete` (reaching beyond the predicted range: the level is a lower bound) are hatched
-    and their tick label starred, as in the report's table.
+    and their tick label starred, as in the report's table. ``limits`` (label -> level per band,
+    NaN where a criterion does not apply) are drawn as dashed steps over the bars: the criterion
+    curves of `coupling.assessment`.
     """
     plt = _pyplot()
     nominal = np.asarray(nominal_hz)
@@ -155,9 +158,13 @@ def plot_band_levels(path, nominal_hz, series: Mapping[str, np.ndarray], *, titl
     ax.set_xlabel("one-third-octave band, nominal centre (Hz)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
+    for label, curve in (limits or {}).items():
+        ax.step(x, np.asarray(curve, dtype=float), where="mid", ls="--", lw=1.5, label=label)
     finite = np.concatenate([np.asarray(v)[np.isfinite(v)] for v in series.values()])
     if finite.size:
-        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 5)
+        top = max([finite.max()] + [np.nanmax(c) for c in (limits or {}).values()
+                                    if np.isfinite(c).any()])
+        ax.set_ylim(max(finite.min() - 10, finite.max() - 80), top + 5)
     bottom = ax.get_ylim()[0]
     for xi in x[~finite_rows.any(axis=0)]:  # no level: say why rather than draw nothing
         ax.text(xi, bottom, " no level: outside the predicted range", rotation=90,
