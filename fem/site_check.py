@@ -35,7 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from .memory import check_memory, dofs_from_nodes, solve_memory_bytes
+from .memory import band_fix_advice, check_memory, dofs_from_nodes, solve_memory_bytes
 from .memory import memory_limit_bytes as _memory_limit
 from .settings import FemSettings
 
@@ -177,7 +177,8 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
                 check_memory(f"the FEM band <= {estimate.f_max_hz:g} Hz ({estimate.nodes:,} nodes, "
                              f"{estimate.dofs:,} dofs, solver {estimate.solver})", estimate.memory_bytes,
                              limit_bytes=limit,
-                             change=_what_fits(domain, settings, fem_settings, estimate, limit))
+                             change=f"{_what_fits(domain, settings, fem_settings, estimate, limit)}; or "
+                                    f"{band_fix_advice(estimate.memory_bytes)}")
             except ValueError as error:
                 problems.append(str(error))
 

@@ -143,6 +143,7 @@ def test_a_band_that_would_not_fit_in_memory_is_refused_with_its_estimate_and_wh
     assert "the FEM band <= 150 Hz (" in problem and "dofs, solver amg) needs about" in problem
     assert "more than the memory limit of 4.0 GB" in problem
     assert "the highest band edge that fits is about" in problem
+    assert "run it on a Dask worker with at least" in problem and '[fem] model = "fem2.5d"' in problem
     fits = float(problem.split("fits is about ")[1].split(" Hz")[0])
     assert 60.0 < fits < 150.0
     site["fem"]["bands_hz"] = [60.0, 150.0, 300.0]  # no frequency above 150 Hz: the last band is empty
