@@ -171,8 +171,11 @@ def _worker_memory_limit() -> float | None:
 
 def band_memory(job: BandJob, mesh, limit_bytes: float) -> tuple[str, int, float]:
     """``(solver, dofs, estimated peak bytes)`` of ``job``'s band on ``mesh`` (`fem.memory`), the
-    ``"auto"`` solver chosen as it would be under ``limit_bytes``."""
-    dofs = dofs_from_nodes(mesh.skfem.nvertices, order=job.order)
+    ``"auto"`` solver chosen as it would be under ``limit_bytes``. The dofs are the mesh's own:
+    3 per node, and for P2 also 3 per edge (a Kuhn grid, `mesh.structured`, has 7 edges per interior node
+    where Gmsh's tetrahedra have about 6.4, `fem.memory.P2_NODES_PER_VERTEX`)."""
+    dofs = (dofs_from_nodes(mesh.skfem.nvertices, order=1) if job.order == 1
+            else 3 * (mesh.skfem.nvertices + mesh.skfem.nedges))
     solver, required = solve_memory_bytes(dofs, solver=job.solver, precision=job.precision, order=job.order,
                                           limit_bytes=limit_bytes, sweep=job.sweep)
     return solver, dofs, required
