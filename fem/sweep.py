@@ -152,10 +152,10 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                       reduced_tolerance=settings.reduced_tolerance)
         missing = sum(float(f) not in results for chunk in todo for f in chunk)
         bar = tqdm(total=missing, desc=f"band <= {edge:g} Hz", unit="freq", disable=not progress)
-        factorizations = 0
+        factorizations, workers = 0, set()
         timing = timings[f"{edge:g} Hz"] = {"build_s": [], "solve_s": 0.0, "cpu_s": 0.0, "wall_s": 0.0,
                                          "chunks": len(todo), "dofs": 0, "expansion_hz": [],
-                                         "largest_residual": 0.0, "workers": []}
+                                         "largest_residual": 0.0}
         for result in run_chunks(job, tm, todo, client=client):
             for f, invert, receiver in zip(result["frequency_hz"], result["invert"], result["receiver"]):
                 if float(f) not in results:  # a frequency stored before keeps its file
@@ -165,8 +165,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
             provenance["solver"].add(result["solver"])
             factorizations += result["factorizations"]
             timing["dofs"] = result["dofs"]
-            if result["worker"] is not None and result["worker"] not in timing["workers"]:
-                timing["workers"].append(result["worker"])
+            if result["worker"] is not None:
+                workers.add(result["worker"])
             for name in ("solve_s", "cpu_s", "wall_s"):
                 timing[name] += result[name]
             if result["build_s"] > 0:  # this task built the band's model on its worker
@@ -175,6 +175,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                 timing["expansion_hz"] += result["reduced"]["expansion_hz"]
                 timing["largest_residual"] = max(timing["largest_residual"], result["reduced"]["largest_residual"])
         bar.close()
+        if workers:  # the Dask workers that solved the band, one string (the report sums lists)
+            timing["workers"] = ", ".join(sorted(workers))
         provenance["mesh"].append(f"{edge:g} Hz: {tm.skfem.nelements} tets, {timing['dofs']} dofs, "
                                   f"{factorizations} factorisations for {sum(c.size for c in todo)} frequencies "
                                   f"in {len(todo)} chunks, {settings.sweep} sweep")

@@ -342,7 +342,7 @@ def test_a_band_runs_only_on_the_worker_that_declares_the_memory_it_needs(fem_se
         routed = compute_soil_frf(site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False,
                                   chunk_frequencies=3, client=c, frequencies_hz=first)
     (timing,) = json.loads(routed.attrs["timings"]).values()
-    assert timing["chunks"] == 2 and timing["workers"] == [big]
+    assert timing["chunks"] == 2 and timing["workers"] == big
     np.testing.assert_allclose(routed.invert_m_per_n, serial.invert_m_per_n[:6], rtol=0,
                                atol=1e-11 * np.abs(serial.invert_m_per_n).max())
 
