@@ -368,7 +368,8 @@ class MeshSettings:
     soil_mesh : {"unstructured", "structured"}, default: "unstructured"
         ``"unstructured"``: Gmsh, asked for ``size_factor`` of the bound, with the structured
         lining of `mesh.lining`. ``"structured"``: the polar grid of `mesh.structured`, whose grid
-        spacings meet the bound itself (no ``size_factor``; one soil layer in the model only).
+        spacings meet the bound itself (one soil layer in the model only; ``size_factor`` and
+        ``algorithm_3d`` do not apply to it: refine it with ``elements_per_wavelength``).
     """
 
     elements_per_wavelength: float = 8.0
