@@ -102,6 +102,10 @@ def _study_3d(args, site: dict) -> int:
         if any(f <= 0 or f > args.f_max_hz for f in args.frequencies_hz):
             raise ValueError(f"--frequencies-hz must lie in (0, --f-max-hz = {args.f_max_hz:g}] Hz, "
                              f"got {args.frequencies_hz}")
+        if base.soil_mesh != "unstructured":  # the levels scale Gmsh's size_factor, which the grid ignores
+            raise ValueError(f"mesh.soil_mesh = {base.soil_mesh!r}: this study scales Gmsh's size_factor, which "
+                             "the structured grid does not use; set mesh.soil_mesh = \"unstructured\" or study the "
+                             "grid through mesh.elements_per_wavelength")
     except (ValueError, TypeError) as err:
         sys.exit(f"mesh_convergence.py: {err}")
     factors = args.size_factors or [base.size_factor * s for s in (1.5, 1.2, 1.0, 0.8)]
