@@ -21,7 +21,8 @@ from .rail import Pads, Rail
 from .roughness import Roughness, SNCFRoughness, roughness_from_site
 from .vehicle import Train
 
-__all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site"]
+__all__ = ["Operation", "Prediction", "Receiver", "CouplingSite", "load_site", "expand_receivers",
+           "line_receiver_name", "RECEIVER_KEYS"]
 
 
 def load_site(path: str | Path) -> dict:
@@ -100,28 +101,101 @@ class Receiver:
                 raise ValueError(f"[[receivers]] {self.name!r}: {key} must be a finite number of m, got {value!r}")
 
 
-def _receivers(site: Mapping) -> tuple[Receiver, ...]:
+#: Keys of a ``[[receivers]]`` entry. A point: ``name``, ``x_m`` and either ``y_m`` (height above the
+#: tunnel axis) or ``depth_m`` (below the ground surface, needs ``[tunnel] axis_depth_m``). A line
+#: of points: ``x_from_m``, ``x_to_m``, ``x_step_m`` instead of ``x_m`` (see `expand_receivers`).
+RECEIVER_KEYS = ("name", "x_m", "y_m", "depth_m", "x_from_m", "x_to_m", "x_step_m")
+_LINE_KEYS = ("x_from_m", "x_to_m", "x_step_m")
+
+
+def _finite(where: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{where}: {key} must be a finite number of m, got {value!r}")
+    return float(value)
+
+
+def line_receiver_name(name: str, x_m: float) -> str:
+    """Name of the point of receiver line ``name`` at offset ``x_m``: ``"surface_12.5m"``."""
+    return f"{name}_{x_m:g}m"
+
+
+def expand_receivers(site: Mapping) -> tuple[dict, ...]:
+    """The ``[[receivers]]`` of a site as points ``{"name", "x_m", "y_m"}`` (FEM axes, m).
+
+    The one place that reads the receiver forms of a site file:
+
+    * ``x_m`` with ``y_m``: a point of the cross-section, ``y`` up from the tunnel axis (the
+      lining sensor, as in the paper);
+    * ``x_m`` with ``depth_m``: a point ``depth_m`` below the ground surface (0: on the surface; a
+      building foundation at its depth), ``y_m = tunnel.axis_depth_m - depth_m``;
+    * ``x_from_m``, ``x_to_m``, ``x_step_m`` (with ``y_m`` or ``depth_m``): a line of points at
+      ``x_from_m, x_from_m + x_step_m, ..., x_to_m``, named ``<name>_<x>m``
+      (`line_receiver_name`), e.g. the surface every 2.5 m out to 50 m.
+
+    Raises ``ValueError``/``TypeError`` naming the entry and the key for unknown keys, missing or
+    conflicting keys, a depth without ``tunnel.axis_depth_m``, a negative depth, a bad line and
+    duplicate names. Whether a point lies inside the model is checked by the soil model.
+    """
     entries = site.get("receivers", [])
     if not isinstance(entries, list):
         raise TypeError(f"[[receivers]] must be an array of tables, got {type(entries).__name__}")
-    receivers = []
+    tunnel = site.get("tunnel", {})
+    depth_axis = tunnel.get("axis_depth_m") if isinstance(tunnel, Mapping) else None
+    points: list[dict] = []
     for k, entry in enumerate(entries):
         if not isinstance(entry, Mapping):
             raise TypeError(f"[[receivers]] entry {k} must be a table, got {type(entry).__name__}")
-        allowed = ("name", "x_m", "y_m")
-        unknown = sorted(set(entry) - set(allowed))
+        unknown = sorted(set(entry) - set(RECEIVER_KEYS))
         if unknown:
             raise ValueError(f"[[receivers]] entry {k} has unknown key(s) {unknown}"
-                             f"{_checks.nearest_hint(unknown, allowed)}; allowed: {list(allowed)}")
-        missing = [key for key in allowed if key not in entry]
-        if missing:
-            raise ValueError(f"[[receivers]] entry {k} lacks {missing}")
-        receivers.append(Receiver(entry["name"], entry["x_m"], entry["y_m"]))
-    names = [r.name for r in receivers]
+                             f"{_checks.nearest_hint(unknown, RECEIVER_KEYS)}; allowed: {list(RECEIVER_KEYS)}")
+        name = entry.get("name")
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"[[receivers]] entry {k} needs a non-empty string name, got {name!r}")
+        where = f"[[receivers]] {name!r}"
+        line = [key for key in _LINE_KEYS if key in entry]
+        if line and "x_m" in entry:
+            raise ValueError(f"{where}: give either x_m (one point) or x_from_m, x_to_m, x_step_m (a line), not both")
+        if line and len(line) != len(_LINE_KEYS):
+            raise ValueError(f"{where}: a receiver line needs all of {list(_LINE_KEYS)} (m), got only {line}")
+        if not line and "x_m" not in entry:
+            raise ValueError(f"[[receivers]] entry {k} lacks ['x_m'] (or x_from_m, x_to_m, x_step_m for a line)")
+        if ("y_m" in entry) == ("depth_m" in entry):
+            raise ValueError(f"{where}: give exactly one of y_m (m above the tunnel axis) or depth_m "
+                             "(m below the ground surface)")
+        if "depth_m" in entry:
+            depth = _finite(where, "depth_m", entry["depth_m"])
+            if depth < 0:
+                raise ValueError(f"{where}: depth_m = {depth} m is above the ground surface: it must be >= 0 m "
+                                 "(0 on the surface)")
+            if depth_axis is None:
+                raise ValueError(f"{where}: depth_m needs the ground surface: set [tunnel] axis_depth_m "
+                                 "(m below the surface), or give y_m (m above the tunnel axis) instead")
+            y = _finite("[tunnel]", "axis_depth_m", depth_axis) - depth
+        else:
+            y = _finite(where, "y_m", entry["y_m"])
+        if not line:
+            points.append({"name": name, "x_m": _finite(where, "x_m", entry["x_m"]), "y_m": y})
+            continue
+        start, stop, step = (_finite(where, key, entry[key]) for key in _LINE_KEYS)
+        if step <= 0 or stop < start:
+            raise ValueError(f"{where}: a receiver line needs x_step_m > 0 m and x_to_m >= x_from_m, got "
+                             f"x_from_m = {start}, x_to_m = {stop}, x_step_m = {step} m")
+        count = int(math.floor((stop - start) / step + 1e-9)) + 1
+        if count > 200:
+            raise ValueError(f"{where}: the line has {count} points, at most 200 are allowed: raise x_step_m")
+        for i in range(count):
+            x = round(start + i * step, 9)
+            points.append({"name": line_receiver_name(name, x), "x_m": x, "y_m": y})
+    names = [p["name"] for p in points]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
         raise ValueError(f"[[receivers]] names must be unique, got duplicates {duplicates}")
-    return tuple(receivers)
+    return tuple(points)
+
+
+def _receivers(site: Mapping) -> tuple[Receiver, ...]:
+    return tuple(Receiver(p["name"], p["x_m"], p["y_m"]) for p in expand_receivers(site))
 
 
 @dataclass(frozen=True)

@@ -116,6 +116,10 @@ class SoilLayer:
     bottom_y_m : float or None, default: None
         Height of the layer's lower interface relative to the tunnel axis, m, up positive.
         ``None`` for the last layer, which extends through the bottom of the model.
+    thickness_m : float or None, default: None
+        With a ground surface (``[tunnel] axis_depth_m``), the layer's thickness, m, instead of
+        ``bottom_y_m``: the layers stack from the surface down (`Soil.from_site` turns it into
+        ``bottom_y_m``). The last layer has neither: it is the half-space below.
     """
 
     name: str
@@ -124,6 +128,7 @@ class SoilLayer:
     density_kg_m3: float
     damping_ratio: float
     bottom_y_m: float | None = None
+    thickness_m: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "shear_wave_speed_m_s", v.positive(
@@ -134,6 +139,8 @@ class SoilLayer:
         object.__setattr__(self, "damping_ratio", material.damping_ratio)
         if self.bottom_y_m is not None:
             object.__setattr__(self, "bottom_y_m", v.real("bottom_y_m", self.bottom_y_m, "m"))
+        if self.thickness_m is not None:
+            object.__setattr__(self, "thickness_m", v.positive("thickness_m", self.thickness_m, "m"))
 
     @property
     def material(self) -> Material:
@@ -192,6 +199,7 @@ class Soil:
         rows = section.get("layers", [])
         if not isinstance(rows, list) or not rows:
             raise ValueError("site section [soil] needs at least one [[soil.layers]] table")
+        rows = _layers_from_thickness(site, rows)
         layers = []
         for i, row in enumerate(rows):
             v.reject_unknown(f"soil.layers[{i}]", row, _known(SoilLayer))
@@ -204,9 +212,49 @@ class Soil:
         return cls(tuple(layers))
 
 
+def _layers_from_thickness(site: dict, rows: list) -> list:
+    """Rows with ``thickness_m`` given ``bottom_y_m`` (height above the axis): the layers stack from
+    the ground surface, ``tunnel.axis_depth_m`` above the axis, down."""
+    given = [i for i, row in enumerate(rows) if isinstance(row, dict) and "thickness_m" in row]
+    if not given:
+        return rows
+    tunnel = site.get("tunnel", {})
+    depth = tunnel.get("axis_depth_m") if isinstance(tunnel, dict) else None
+    if depth is None:
+        raise ValueError(f"soil.layers[{given[0]}].thickness_m needs the ground surface: set [tunnel] "
+                         "axis_depth_m (m below the surface), or give bottom_y_m (m above the axis)")
+    depth = v.real("tunnel.axis_depth_m", depth, "m")
+    out, top = [], depth
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            out.append(row)
+            continue
+        last = i == len(rows) - 1
+        if "thickness_m" in row and "bottom_y_m" in row:
+            raise ValueError(f"soil.layers[{i}] gives both thickness_m and bottom_y_m: give one "
+                             "(thickness_m from the surface down with [tunnel] axis_depth_m)")
+        if last:
+            if "thickness_m" in row:
+                raise ValueError(f"soil.layers[{i}] is the last layer, the half-space below the others: it "
+                                 f"must not set thickness_m (got {row['thickness_m']!r} m)")
+            out.append(row)
+            continue
+        if "thickness_m" not in row:
+            raise ValueError(f"soil.layers[{i}] needs thickness_m (m): with thickness_m on one layer, every "
+                             "layer but the last gives its thickness, from the surface down")
+        thickness = v.positive(f"soil.layers[{i}].thickness_m", row["thickness_m"], "m")
+        top -= thickness
+        out.append({**{k: val for k, val in row.items() if k != "thickness_m"}, "bottom_y_m": top})
+    return out
+
+
 @dataclass(frozen=True)
 class Tunnel:
-    """Circular tunnel with a concrete lining (site file ``[tunnel]``)."""
+    """Circular tunnel with a concrete lining (site file ``[tunnel]``).
+
+    ``axis_depth_m`` is the depth of the tunnel axis below the ground surface (m); ``None`` (the key
+    absent) is the paper's full space, with no surface.
+    """
 
     inner_radius_m: float
     lining_thickness_m: float
@@ -214,12 +262,21 @@ class Tunnel:
     lining_poisson_ratio: float
     lining_density_kg_m3: float
     lining_damping_ratio: float
+    axis_depth_m: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "inner_radius_m",
                            v.positive("tunnel.inner_radius_m", self.inner_radius_m, "m"))
         object.__setattr__(self, "lining_thickness_m",
                            v.positive("tunnel.lining_thickness_m", self.lining_thickness_m, "m"))
+        if self.axis_depth_m is not None:
+            depth = v.real("tunnel.axis_depth_m", self.axis_depth_m, "m")
+            if depth <= self.outer_radius_m:
+                raise ValueError(
+                    f"tunnel.axis_depth_m = {depth!r} m is invalid: the lining (outer radius "
+                    f"{self.outer_radius_m:g} m) would reach above the ground surface; the axis must lie "
+                    f"deeper than {self.outer_radius_m:g} m (omit the key for the paper's full space)")
+            object.__setattr__(self, "axis_depth_m", depth)
         try:
             self.lining_material  # checks the elastic constants  # noqa: B018
         except (TypeError, ValueError) as error:  # name the site key, not the Material field
@@ -452,6 +509,13 @@ class TunnelDomain:
             raise ValueError(
                 f"pad_footprint_length_m = {self.footprint.length_m} m is invalid: its half must "
                 f"be < model.study_length_m = {self.extent.study_length_m} m")
+        surface = self.tunnel.axis_depth_m
+        for i, y in enumerate(self.soil.interfaces_y_m):
+            if surface is not None and y >= surface:
+                raise ValueError(
+                    f"soil.layers[{i}] ends at bottom_y_m = {y} m, at or above the ground surface "
+                    f"(y = tunnel.axis_depth_m = {surface} m): layers must end below the surface "
+                    "(or give thickness_m per layer, from the surface down)")
         for y in self.soil.interfaces_y_m:
             for radius in (self.tunnel.inner_radius_m, self.tunnel.outer_radius_m):
                 if abs(abs(y) - radius) < 1e-3 * radius:

@@ -18,6 +18,16 @@ Regions, from the inside out::
     +----------------------------+-------+   y = bottom_y_m - pml_thickness_m
     x = 0                 x = half_width_m   x = half_width_m + pml_thickness_m
 
+With ``free_surface=True`` the top edge ``y = top_y_m`` is the traction-free ground surface: no
+PML above it, the PML on the right and below only (a layered half-space)::
+
+    +----------------------------+-------+   y = top_y_m: ground surface (free)
+    |   soil layers              |  PML  |
+    |   ( lining ring )          |       |
+    +----------------------------+-------+   y = bottom_y_m
+    |            PML             |  PML  |
+    +----------------------------+-------+
+
 The tunnel is a hole of radius ``inner_radius_m`` inside a lining ring of thickness
 ``lining_thickness_m``; without a tunnel (``inner_radius_m=None``) the soil is continuous and the
 load point is the origin. The edge of the pad footprint (at half-width ``footprint_half_width_m``
@@ -73,6 +83,8 @@ class SectionGeometry:
         Heights of the horizontal soil-layer interfaces, top down, strictly inside the model.
     footprint_half_width_m : float, default: 0.15
         Half the pad footprint width across the track (m); its edge becomes a mesh vertex.
+    free_surface : bool, default: False
+        ``top_y_m`` is the traction-free ground surface (no PML above it).
     """
 
     half_width_m: float
@@ -83,6 +95,7 @@ class SectionGeometry:
     lining_thickness_m: float = 0.0
     interfaces_y_m: tuple[float, ...] = ()
     footprint_half_width_m: float = 0.15
+    free_surface: bool = False
 
     def __post_init__(self) -> None:
         _positive("half_width_m", self.half_width_m)
@@ -95,7 +108,7 @@ class SectionGeometry:
         interfaces = tuple(float(y) for y in self.interfaces_y_m)
         object.__setattr__(self, "interfaces_y_m", interfaces)
         low = self.bottom_y_m - self.pml_thickness_m
-        high = self.top_y_m + self.pml_thickness_m
+        high = self.y_max_m
         for y in interfaces:
             if not low < y < high:
                 raise ValueError(f"interfaces_y_m must lie in ({low}, {high}) m, got {y} m")
@@ -123,6 +136,11 @@ class SectionGeometry:
             )
 
     @property
+    def y_max_m(self) -> float:
+        """Top of the meshed section: the ground surface, or the top of the PML above a full space."""
+        return self.top_y_m if self.free_surface else self.top_y_m + self.pml_thickness_m
+
+    @property
     def has_tunnel(self) -> bool:
         """Whether the section has a tunnel (lining ring and cavity)."""
         return self.inner_radius_m is not None
@@ -146,7 +164,8 @@ class SectionMesh:
     region : ndarray of int, shape (n_elements,)
         Material region of each element: ``0`` the lining, ``1 + i`` soil layer ``i`` (top down).
     boundaries : dict of str to ndarray of int
-        Facet indices: ``symmetry`` (x = 0), ``outer`` (the PML's outer edges, fixed),
+        Facet indices: ``symmetry`` (x = 0), ``outer`` (the PML's outer edges, fixed), ``surface``
+        (the free ground surface, empty for a full space),
         ``tunnel_inner`` (the cavity surface, free) and ``footprint`` (the half pad footprint).
     """
 
@@ -189,7 +208,7 @@ def build_section(
     g = geometry
     pml = g.pml_thickness_m
     x_out = g.half_width_m + pml
-    y_low, y_high = g.bottom_y_m - pml, g.top_y_m + pml
+    y_low, y_high = g.bottom_y_m - pml, g.y_max_m
     initialised_here = not gmsh.isInitialized()
     if initialised_here:
         gmsh.initialize(interruptible=False)
@@ -201,7 +220,7 @@ def build_section(
         tools: list[tuple[int, int]] = []
         # the inner region's edges (the PML interfaces) and the layer interfaces
         tools.append((1, occ.addLine(occ.addPoint(g.half_width_m, y_low, 0), occ.addPoint(g.half_width_m, y_high, 0))))
-        for y in (g.bottom_y_m, g.top_y_m, *g.interfaces_y_m):
+        for y in (g.bottom_y_m, *(() if g.free_surface else (g.top_y_m,)), *g.interfaces_y_m):
             tools.append((1, occ.addLine(occ.addPoint(0, y, 0), occ.addPoint(x_out, y, 0))))
         if g.has_tunnel:
             r_in, r_out = g.inner_radius_m, g.inner_radius_m + g.lining_thickness_m
@@ -283,11 +302,14 @@ def _boundaries(g: SectionGeometry, mesh) -> dict[str, np.ndarray]:
         return np.flatnonzero(np.all(mask, axis=0))
 
     x_out = g.half_width_m + g.pml_thickness_m
-    y_low, y_high = g.bottom_y_m - g.pml_thickness_m, g.top_y_m + g.pml_thickness_m
+    y_low, y_high = g.bottom_y_m - g.pml_thickness_m, g.y_max_m
+    top_is_outer = not g.free_surface
     result = {
         "symmetry": on(np.abs(x) < tol),
-        "outer": on((np.abs(x - x_out) < tol) | (np.abs(y - y_low) < tol) | (np.abs(y - y_high) < tol)),
+        "outer": on((np.abs(x - x_out) < tol) | (np.abs(y - y_low) < tol) | ((np.abs(y - y_high) < tol) & top_is_outer)),
+        "surface": on(np.abs(y - y_high) < tol) if g.free_surface else np.zeros(0, dtype=np.int64),
     }
+    result["surface"] = np.intersect1d(result["surface"], np.flatnonzero(boundary))
     result["symmetry"] = result["symmetry"][boundary[result["symmetry"]]]
     result["outer"] = np.intersect1d(result["outer"], np.flatnonzero(boundary))
     if g.has_tunnel:

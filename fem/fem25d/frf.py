@@ -74,18 +74,39 @@ class SectionFRF:
 
 
 def section_geometry(model: SectionModel, settings: Fem25dSettings) -> SectionGeometry:
-    """The half cross-section to mesh for a model (inner region = lining + margin)."""
+    """The half cross-section to mesh for a model.
+
+    Full space (the paper's case): the inner region is the lining plus the soil margin on every
+    side, the PML all round. Half-space (``model.surface_y_m`` set): the top edge is the free ground
+    surface, and the inner region reaches the margin beyond the lining *and* beyond the farthest and
+    the deepest receiver, so that a surface line out to 50 m lies inside the unstretched soil.
+    """
     margin = model.study_margin_m if settings.study_margin_m is None else settings.study_margin_m
     radius = (model.inner_radius_m + model.lining_thickness_m) if model.has_tunnel else 0.0
     extent = radius + margin
-    low, high = -extent - settings.pml_thickness_m, extent + settings.pml_thickness_m
+    if model.surface_y_m is None:
+        half_width, bottom, top = extent, -extent, extent
+        low, high = -extent - settings.pml_thickness_m, extent + settings.pml_thickness_m
+    else:
+        half_width = max([extent] + [abs(r.x_m) + margin for r in model.receivers])
+        bottom = min([-extent] + [r.y_m - margin for r in model.receivers])
+        top = model.surface_y_m
+        low, high = bottom - settings.pml_thickness_m, top
     interfaces = tuple(y for y in model.interfaces_y_m if low < y < high)
     return SectionGeometry(
-        half_width_m=extent, bottom_y_m=-extent, top_y_m=extent, pml_thickness_m=settings.pml_thickness_m,
+        half_width_m=half_width, bottom_y_m=bottom, top_y_m=top, pml_thickness_m=settings.pml_thickness_m,
         inner_radius_m=model.inner_radius_m if model.has_tunnel else None,
         lining_thickness_m=model.lining_thickness_m if model.has_tunnel else 0.0,
         interfaces_y_m=interfaces, footprint_half_width_m=0.5 * model.footprint_width_m,
+        free_surface=model.surface_y_m is not None,
     )
+
+
+def section_pml(geometry: SectionGeometry, stretch_length_m: float) -> PerfectlyMatchedLayer:
+    """The PML of a section: right and bottom, and on top only without a free surface."""
+    top = math.inf if geometry.free_surface else geometry.top_y_m
+    return PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, top, geometry.pml_thickness_m,
+                                 stretch_length_m)
 
 
 def _layer_at(model: SectionModel, y: float) -> int:
@@ -123,7 +144,8 @@ def element_size_function(model: SectionModel, settings: Fem25dSettings, frequen
 
     def size(x: float, y: float) -> float:
         h = h_load + settings.grading * math.hypot(x - load_x, y - load_y)
-        depth = max(x - geometry.half_width_m, y - geometry.top_y_m, geometry.bottom_y_m - y)
+        depth = max(x - geometry.half_width_m, geometry.bottom_y_m - y,
+                    -math.inf if geometry.free_surface else y - geometry.top_y_m)
         if depth > -h_pml:
             h = min(h, h_pml)
         if model.has_tunnel:
@@ -143,7 +165,7 @@ def _materials(model: SectionModel, geometry: SectionGeometry) -> tuple:
     layers = []
     bounds = [math.inf] + kept + [-math.inf]
     for top, bottom in zip(bounds, bounds[1:]):
-        middle = (min(top, geometry.top_y_m + geometry.pml_thickness_m) + max(bottom, geometry.bottom_y_m - geometry.pml_thickness_m)) / 2
+        middle = (min(top, geometry.y_max_m) + max(bottom, geometry.bottom_y_m - geometry.pml_thickness_m)) / 2
         layers.append(model.layers[_layer_at(model, middle)])
     return ((model.lining or model.layers[0]), *layers)
 
@@ -305,8 +327,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     distance = settings.distance_m
 
     section = build_section(geometry, element_size_function(model, settings, upper))
-    pml = PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
-                                geometry.pml_thickness_m, settings.pml_stretch_wavelengths * max(soil_p) / lower)
+    pml = section_pml(geometry, settings.pml_stretch_wavelengths * max(soil_p) / lower)
     operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
     solver = make_solver(operators.pattern, settings.solver)
     basis = (ReducedBasis(operators, solver, max_size=settings.reduced_max_size)

@@ -12,7 +12,16 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-__all__ = ["Material", "Receiver", "SectionModel"]
+from coupling.site import expand_receivers
+from mesh.params import Soil
+
+__all__ = ["Material", "Receiver", "SectionModel", "MIN_LAYER_THICKNESS_M"]
+
+#: Thinnest soil layer, and the smallest gap between a layer interface and the lining, that the
+#: section mesher is asked to fill (m): about the smallest element of the default mesh (a quarter of
+#: the 0.30 m pad footprint). Thinner layers make slivers, or elements far smaller than the wave
+#: rule needs; merge such a layer with its neighbour.
+MIN_LAYER_THICKNESS_M = 0.1
 
 
 def _number(value, key: str, unit: str, *, low: float = 0.0, high: float = math.inf, closed_low: bool = False) -> float:
@@ -122,6 +131,10 @@ class SectionModel:
         and the invert receptance is averaged over it.
     receivers : tuple of Receiver
         Cross-section points whose vertical receptance is wanted at every distance.
+    surface_y_m : float or None, default: None
+        Height of the traction-free ground surface above the tunnel axis (the site's
+        ``tunnel.axis_depth_m``), or above the load point without a tunnel; ``None``: a full space,
+        as in the paper.
     """
 
     layers: tuple[Material, ...]
@@ -133,6 +146,7 @@ class SectionModel:
     footprint_length_m: float = 0.20
     footprint_width_m: float = 0.30
     receivers: tuple[Receiver, ...] = ()
+    surface_y_m: float | None = None
 
     def __post_init__(self) -> None:
         if not self.layers:
@@ -154,6 +168,40 @@ class SectionModel:
                     f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies inside the tunnel cavity "
                     f"(radius {self.inner_radius_m} m)"
                 )
+        if self.surface_y_m is not None:
+            self._check_surface()
+
+    def _check_surface(self) -> None:
+        """The half-space checks: tunnel, interfaces and receivers below the surface, meshable layers."""
+        top = _number(self.surface_y_m, "tunnel.axis_depth_m (surface height above the axis)", "m")
+        r_out = self.inner_radius_m + self.lining_thickness_m if self.has_tunnel else 0.0
+        if top <= r_out:
+            raise ValueError(
+                f"tunnel.axis_depth_m = {top} m puts the tunnel above ground: the lining's outer radius is "
+                f"{r_out} m, so the axis must lie deeper than that below the surface")
+        if top - r_out < MIN_LAYER_THICKNESS_M:
+            raise ValueError(
+                f"tunnel.axis_depth_m = {top} m leaves {top - r_out:.3g} m of soil above the lining: at least "
+                f"{MIN_LAYER_THICKNESS_M} m is needed to mesh it; lower the tunnel")
+        bounds = (top, *self.interfaces_y_m)
+        for i, (upper, lower) in enumerate(zip(bounds, bounds[1:])):
+            if upper - lower < MIN_LAYER_THICKNESS_M:
+                raise ValueError(
+                    f"soil.layers[{i}] is {upper - lower:.3g} m thick (from y = {upper} to {lower} m): layers "
+                    f"thinner than {MIN_LAYER_THICKNESS_M} m cannot be meshed; merge it with a neighbour")
+        if self.has_tunnel:
+            for i, y in enumerate(self.interfaces_y_m):
+                if abs(y) < r_out + MIN_LAYER_THICKNESS_M:
+                    raise ValueError(
+                        f"soil.layers[{i}] ends at y = {y} m (depth {top - y:g} m), which cuts the tunnel "
+                        f"lining (|y| < outer radius {r_out} m + {MIN_LAYER_THICKNESS_M} m): the 2.5D section "
+                        "meshes horizontal interfaces that pass the lining by; move the interface above or "
+                        "below the lining")
+        for r in self.receivers:
+            if r.y_m > top + 1e-6:
+                raise ValueError(
+                    f"receiver {r.name!r} at (x_m, y_m) = ({r.x_m}, {r.y_m}) m lies above the ground surface "
+                    f"(y = {top} m, depth {top - r.y_m:.3g} m): depth_m must be >= 0 m")
 
     @property
     def has_tunnel(self) -> bool:
@@ -183,6 +231,16 @@ class SectionModel:
                    footprint_width_m=footprint_width_m, receivers=receivers)
 
     @classmethod
+    def half_space(cls, layers: tuple[Material, ...], *, depth_m: float, interfaces_y_m: tuple[float, ...] = (),
+                   study_margin_m: float = 2.0, footprint_length_m: float = 0.20, footprint_width_m: float = 0.30,
+                   receivers: tuple[Receiver, ...] = ()) -> SectionModel:
+        """A layered half-space without a tunnel (the no-tunnel validation): the load at the origin,
+        ``depth_m`` below the free surface; ``interfaces_y_m`` as heights above the load."""
+        return cls(layers=tuple(layers), interfaces_y_m=tuple(interfaces_y_m), study_margin_m=study_margin_m,
+                   footprint_length_m=footprint_length_m, footprint_width_m=footprint_width_m,
+                   receivers=receivers, surface_y_m=depth_m)
+
+    @classmethod
     def from_site(cls, site: Mapping) -> SectionModel:
         """The section of a site file (a dict parsed from TOML, e.g. ``sites/turin.toml``)."""
         tunnel = _get(site, "tunnel", "")
@@ -196,26 +254,19 @@ class SectionModel:
         layer_tables = _get(_get(site, "soil", ""), "layers", "soil")
         if not isinstance(layer_tables, list) or not layer_tables:
             raise ValueError(f"soil.layers must be a non-empty array of tables, got {layer_tables!r}")
-        layers, interfaces = [], []
         for i, table in enumerate(layer_tables):
-            where = f"soil.layers[{i}]"
-            layers.append(Material(
-                str(table.get("name", f"layer {i}")),
-                _number(_get(table, "shear_wave_speed_m_s", where), f"{where}.shear_wave_speed_m_s", "m/s"),
-                _get(table, "poisson_ratio", where),
-                _get(table, "density_kg_m3", where),
-                _get(table, "damping_ratio", where),
-            ))
-            if i < len(layer_tables) - 1:
-                interfaces.append(_number(_get(table, "bottom_y_m", where), f"{where}.bottom_y_m", "m", low=-math.inf))
+            _number(_get(table, "shear_wave_speed_m_s", f"soil.layers[{i}]"),
+                    f"soil.layers[{i}].shear_wave_speed_m_s", "m/s")
+        soil = Soil.from_site(site)  # bottom_y_m or thickness_m, checked (mesh.params)
+        layers = [Material(layer.name, layer.shear_wave_speed_m_s, layer.poisson_ratio, layer.density_kg_m3,
+                           layer.damping_ratio) for layer in soil.layers]
+        interfaces = list(soil.interfaces_y_m)
+        depth = tunnel.get("axis_depth_m")
+        if depth is not None:
+            depth = _number(depth, "tunnel.axis_depth_m", "m")
         rail = _get(site, "rail", "")
         model = site.get("model", {})
-        receivers = tuple(
-            Receiver(str(_get(r, "name", f"receivers[{i}]")),
-                     _number(_get(r, "x_m", f"receivers[{i}]"), f"receivers[{i}].x_m", "m", low=-math.inf),
-                     _number(_get(r, "y_m", f"receivers[{i}]"), f"receivers[{i}].y_m", "m", low=-math.inf))
-            for i, r in enumerate(site.get("receivers", []))
-        )
+        receivers = tuple(Receiver(p["name"], p["x_m"], p["y_m"]) for p in expand_receivers(site))
         return cls(
             layers=tuple(layers),
             interfaces_y_m=tuple(interfaces),
@@ -226,4 +277,5 @@ class SectionModel:
             footprint_length_m=_number(_get(rail, "pad_footprint_length_m", "rail"), "rail.pad_footprint_length_m", "m"),
             footprint_width_m=_number(_get(rail, "pad_footprint_width_m", "rail"), "rail.pad_footprint_width_m", "m"),
             receivers=receivers,
+            surface_y_m=depth,
         )

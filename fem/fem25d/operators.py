@@ -37,6 +37,7 @@ cavity surface is free.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -228,7 +229,9 @@ def _receiver_probes(basis, model: SectionModel, n: int, free: np.ndarray) -> sp
         return sp.csr_matrix((0, free.size))
     # |x| by symmetry; points on the symmetry line are nudged into the mesh by 1e-9 m, because
     # scikit-fem's element finder may miss a point lying exactly on the boundary
-    points = np.array([[max(abs(r.x_m), 1e-9), r.y_m] for r in model.receivers]).T
+    # (and points on the ground surface 1e-9 m into it)
+    top = math.inf if model.surface_y_m is None else model.surface_y_m - 1e-9
+    points = np.array([[max(abs(r.x_m), 1e-9), min(r.y_m, top)] for r in model.receivers]).T
     probes = sp.csr_matrix(basis.probes(points))
     full = sp.hstack([sp.csr_matrix((len(model.receivers), n)), probes, sp.csr_matrix((len(model.receivers), n))]).tocsc()
     return full[:, free].tocsr()
