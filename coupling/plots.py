@@ -165,3 +165,103 @@ def plot_running_rms(path, series: Sequence[tuple[str, np.ndarray, np.ndarray, n
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- surface receivers
+# (the receivers between the tunnel and the buildings: docs/prediction.md, "Receivers at the surface")
+
+
+def plot_level_vs_distance(path, offset_m, series: Mapping[str, np.ndarray], *, title: str,
+                           reference: Mapping[str, float] | None = None,
+                           ylabel: str = "level (dB re 1e-9 m/s)") -> Path:
+    """Levels of a line of receivers against their horizontal offset from the tunnel axis.
+
+    Parameters
+    ----------
+    path : str or Path
+    offset_m : array_like, shape (nr,)
+        Horizontal offset of each receiver from the tunnel axis, m.
+    series : mapping of label to ndarray, shape (nr,)
+        Levels (dB) of each curve (the overall level, selected one-third-octave bands).
+    title, ylabel : str
+    reference : mapping of label to float, optional
+        Levels drawn as horizontal dashed lines (e.g. the invert sensor's), dB.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    x = np.asarray(offset_m, dtype=float)
+    for label, values in series.items():
+        line, = ax.plot(x, np.asarray(values, dtype=float), marker="o", ms=3, label=label)
+    for label, value in (reference or {}).items():
+        ax.axhline(float(value), ls="--", lw=1, color="0.4")
+        ax.annotate(label, (x.max() if x.size else 0.0, float(value)), textcoords="offset points",
+                    xytext=(-4, 3), ha="right", fontsize=8, color="0.3")
+    ax.set_xlabel("horizontal distance from the tunnel axis (m)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    return _save(fig, path)
+
+
+def plot_section_map(path, points_xy_m, level_db, *, title: str, surface_y_m: float | None,
+                     inner_radius_m: float | None = None, lining_thickness_m: float = 0.0,
+                     interfaces_y_m: Sequence[float] = (), labels: Mapping[str, tuple[float, float]] | None = None,
+                     colorbar_label: str = "level (dB re 1e-9 m/s)") -> Path:
+    """A map of the cross-section: levels at its receivers (colour), with the tunnel, the layer
+    interfaces, the ground surface and the named receivers drawn. Between the receivers the
+    colour is a linear interpolation over their Delaunay triangulation (no physics in between).
+
+    Parameters
+    ----------
+    path : str or Path
+    points_xy_m : array_like, shape (nr, 2)
+        Receiver positions, FEM axes (x from the axis, y up from the axis), m; mirrored to x < 0.
+    level_db : array_like, shape (nr,)
+        Level at each point, dB.
+    title : str
+    surface_y_m : float or None
+        Height of the ground surface above the axis (None: a full space).
+    inner_radius_m, lining_thickness_m : float, optional
+        The tunnel (None: no tunnel).
+    interfaces_y_m : sequence of float
+        Heights of the layer interfaces above the axis.
+    labels : mapping of name to (x, y), optional
+        Receivers to mark and name.
+    colorbar_label : str
+    """
+    plt = _pyplot()
+    import matplotlib.tri as mtri
+    from matplotlib.patches import Annulus
+
+    xy = np.asarray(points_xy_m, dtype=float).reshape(-1, 2)
+    level = np.asarray(level_db, dtype=float)
+    x = np.concatenate([xy[:, 0], -xy[:, 0]])
+    y = np.concatenate([xy[:, 1], xy[:, 1]])
+    z = np.concatenate([level, level])
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    finite = np.isfinite(z)
+    unique = np.unique(np.round(np.c_[x, y][finite], 6), axis=0)
+    scatter = None
+    if unique.shape[0] >= 3 and np.ptp(unique[:, 1]) > 0:
+        tri = mtri.Triangulation(x[finite], y[finite])
+        scatter = ax.tricontourf(tri, z[finite], levels=20, cmap="viridis")
+    points = ax.scatter(x[finite], y[finite], c=z[finite], cmap="viridis", edgecolors="k", s=25, zorder=3)
+    fig.colorbar(scatter if scatter is not None else points, ax=ax, label=colorbar_label)
+    x_span = max(float(np.abs(x).max()) if x.size else 1.0, 1.0)
+    if surface_y_m is not None:
+        ax.axhline(surface_y_m, color="saddlebrown", lw=2)
+        ax.annotate("ground surface", (-x_span, surface_y_m), xytext=(2, 3), textcoords="offset points",
+                    fontsize=8, color="saddlebrown")
+    for y_interface in interfaces_y_m:
+        ax.axhline(y_interface, color="0.3", lw=1, ls="--")
+    if inner_radius_m is not None:
+        ax.add_patch(Annulus((0.0, 0.0), inner_radius_m + lining_thickness_m, max(lining_thickness_m, 1e-3),
+                             color="0.5", zorder=2))
+    for name, (px, py) in (labels or {}).items():
+        ax.annotate(name, (px, py), xytext=(4, -10), textcoords="offset points", fontsize=8, zorder=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x, horizontal from the tunnel axis (m)")
+    ax.set_ylabel("y, up from the tunnel axis (m)")
+    ax.set_title(title)
+    return _save(fig, path)

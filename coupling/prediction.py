@@ -479,9 +479,75 @@ def write_figures(prediction: PredictionResult, out_dir, *,
         title=f"{title}: one-third-octave band levels (record averages)")))
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
+    figs += surface_figures(p, out)
     for hook in hooks:
         figs += [(c, Path(path)) for c, path in hook(p, out)]
     return [(c, Path(os.path.relpath(path, out))) for c, path in figs]
+
+
+#: One-third-octave bands drawn against distance along the surface (nominal Hz).
+SURFACE_BANDS_HZ = (8.0, 16.0, 31.5, 63.0, 125.0, 250.0)
+
+
+def surface_receivers(prediction: PredictionResult) -> list[tuple[str, float]]:
+    """``(name, horizontal offset m)`` of the predicted receivers on the ground surface, by offset
+    (none for a full-space dataset: its ``attrs`` carry no ``surface_y_m``)."""
+    soil = prediction.soil
+    if "surface_y_m" not in soil.attrs:
+        return []
+    top = float(soil.attrs["surface_y_m"])
+    xy = dict(zip(soil.receiver_names, map(tuple, soil.receiver_xy_m)))
+    found = [(n, abs(xy[n][0])) for n in prediction.receivers if n in xy and abs(xy[n][1] - top) < 1e-6]
+    return sorted(found, key=lambda item: item[1])
+
+
+def surface_figures(prediction: PredictionResult, out_dir) -> list[tuple[str, Path]]:
+    """With receivers on the ground surface: the level against horizontal distance (the maximum
+    slow running RMS and selected one-third-octave bands, the invert sensor's level for reference),
+    the map of the cross-section, and the surface receivers' FRFs."""
+    from . import plots
+
+    p, out = prediction, Path(out_dir)
+    line = surface_receivers(p)
+    if not line:
+        return []
+    names, offset = [n for n, _ in line], np.array([x for _, x in line])
+
+    def overall_db(name: str) -> float:
+        return float(20 * np.log10(p.metrics[name].max_rms_slow_m_s / _metrics.REFERENCE_VELOCITY_DB_M_S))
+
+    bands = p.metrics[names[0]].bands
+    series = {"max slow running RMS": np.array([overall_db(n) for n in names])}
+    for nominal in SURFACE_BANDS_HZ:
+        index = np.flatnonzero(np.isclose(bands.nominal_hz, nominal))
+        if index.size and bands.resolved[index[0]]:
+            series[f"{nominal:g} Hz band"] = np.array([p.metrics[n].bands.level_db[index[0]] for n in names])
+    others = [n for n in p.receivers if n not in names]
+    reference = {f"{n} (max slow RMS)": overall_db(n) for n in others}
+    figs = [("Level against horizontal distance along the ground surface: the maximum slow running RMS "
+             "and one-third-octave band levels (record averages); dashed: the other receivers",
+             plots.plot_level_vs_distance(out / "surface_levels.png", offset, series, reference=reference,
+                                          title="Vibration along the ground surface"))]
+    soil = p.soil
+    xy = dict(zip(soil.receiver_names, map(tuple, soil.receiver_xy_m)))
+    inner = soil.attrs.get("tunnel_inner_radius_m")
+    figs.append(("Cross-section: maximum slow running RMS at every receiver (dB re 1e-9 m/s), "
+                 "interpolated between them, with the tunnel, the layer interfaces and the surface",
+                 plots.plot_section_map(
+                     out / "section_map.png", [xy[n] for n in p.receivers], [overall_db(n) for n in p.receivers],
+                     title="Levels over the cross-section", surface_y_m=float(soil.attrs["surface_y_m"]),
+                     inner_radius_m=None if inner is None else float(inner),
+                     lining_thickness_m=float(soil.attrs.get("lining_thickness_m", 0.0)),
+                     interfaces_y_m=[float(y) for y in soil.attrs.get("interfaces_y_m", "").split() if y],
+                     labels={n: xy[n] for n in others})))
+    f = p.frequency_hz
+    picks = [names[i] for i in sorted({0, len(names) // 2, len(names) - 1})]
+    curves = {"invert, d = 0 m": soil.invert_at(f, 0.0)}
+    curves.update({f"{n}, d = 0 m": soil.receiver_at(n, f, 0.0) for n in others + picks})
+    figs.append(("Soil receptances to the surface and building receivers, load in the receivers' section",
+                 plots.plot_frfs(out / "soil_frf_surface.png", f, curves,
+                                 title="Soil receptance, invert to the surface")))
+    return figs
 
 
 def assumptions(prediction: PredictionResult) -> list[str]:

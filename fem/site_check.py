@@ -139,11 +139,12 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
     coupling = parse(lambda: CouplingSite.from_site(site, base_dir=base_dir))
     domain = parse(lambda: mesh.TunnelDomain.from_site(site))
     settings = parse(lambda: mesh.MeshSettings.from_site(site))
-    receivers = parse(lambda: mesh.receivers_from_site(site))
+    receivers = coupling.receivers if coupling is not None else None  # points of every receiver form
     fem_settings = None
     if isinstance(fem_table, dict) and not set(fem_table) - known:
         fem_settings = parse(lambda: FemSettings.from_site(site))
-    fem = fem and (fem_table.get("model", "fem3d") if isinstance(fem_table, dict) else "fem3d") == "fem3d"
+    model_name = fem_table.get("model", "fem3d") if isinstance(fem_table, dict) else "fem3d"
+    fem = fem and model_name == "fem3d"
 
     if domain is not None:
         materials = [(f"soil.layers[{i}].poisson_ratio", layer.poisson_ratio)
@@ -153,8 +154,12 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
             if not 0.0 < nu < 0.5:
                 problems.append(f"{key} = {nu!r} is invalid for a soil or a concrete lining: must lie in "
                                 "(0, 0.5) (-)")
-        if receivers is not None:
-            problems += _receivers_outside(receivers, domain)
+        if model_name == "fem2.5d":
+            problems += _section_problems(site)
+        else:
+            problems += _surface_cuts_3d(domain)
+            if receivers is not None:
+                problems += _receivers_outside(receivers, domain)
     if coupling is not None:
         parse(lambda: check_pad_window(coupling.train, coupling.pads))
         reach = frf_max_distance_m
@@ -198,8 +203,38 @@ def _receivers_outside(receivers, domain) -> list[str]:
                        "(tunnel.inner_radius_m to the study area's outer radius)")
         elif radius > study + _LOCATION_TOLERANCE_M:
             out.append(f"{where} is beyond the study area: the radius must lie in [{inner:g}, {study:g}] m; "
-                       "enlarge model.study_radial_m to observe farther away")
+                       "enlarge model.study_radial_m to observe farther away, or set [fem] model = \"fem2.5d\", "
+                       "whose section reaches every receiver (and the ground surface, docs/fem25d.md)")
     return out
+
+
+def _surface_cuts_3d(domain) -> list[str]:
+    """The 3D quarter model is a full space: refuse a ground surface that cuts its domain."""
+    depth = domain.tunnel.axis_depth_m
+    if depth is None:
+        return []
+    extent = domain.extent
+    absorbing = (extent.absorbing_thickness_cap_m if extent.absorbing_thickness_m == "auto"
+                 else extent.absorbing_thickness_m)
+    outer = domain.tunnel.outer_radius_m + extent.study_radial_m + absorbing
+    if depth >= outer:
+        return []
+    return [f"tunnel.axis_depth_m = {depth:g} m: the ground surface cuts the 3D model's domain (outer radius "
+            f"{outer:g} m: lining, model.study_radial_m and the absorbing zone), which has no free surface; "
+            "set [fem] model = \"fem2.5d\", which models the surface (docs/fem25d.md)"]
+
+
+def _section_problems(site: dict) -> list[str]:
+    """The 2.5D model's own checks of the section: surface, layers, receivers (`fem.fem25d`)."""
+    from .fem25d.frf import check_receivers
+    from .fem25d.model import SectionModel
+    from .soil_model import settings_25d
+
+    try:
+        check_receivers(SectionModel.from_site(site), settings_25d(FemSettings.from_site(site)))
+    except (ValueError, TypeError) as error:
+        return [str(error)]
+    return []
 
 
 def _band_estimates(domain, settings, fem_settings, limit: float) -> list[BandEstimate]:

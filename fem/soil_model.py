@@ -24,6 +24,8 @@ import os
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from coupling.site import expand_receivers
+
 from .settings import FemSettings
 from .sweep import DEFAULT_CACHE_DIR
 from .sweep import compute_soil_frf as compute_3d
@@ -43,7 +45,8 @@ def soil_model(site: dict) -> str:
     return FemSettings.from_site(site).model
 
 
-def _settings_25d(fem: FemSettings):
+def settings_25d(fem: FemSettings):
+    """The 2.5D settings of a site's run (what the dataset and its hash are computed with)."""
     from .fem25d import Fem25dSettings
 
     # One worker process per core, at most two: the bands are independent (measured identical
@@ -53,13 +56,13 @@ def _settings_25d(fem: FemSettings):
 
 def _request_key_25d(site: dict, fem: FemSettings) -> str:
     rail = site.get("rail", {})
-    settings = asdict(_settings_25d(fem))
+    settings = asdict(settings_25d(fem))
     settings.pop("workers")  # results do not depend on it
     content = {
         "version": MODEL_VERSION_25D,
         **{name: site.get(name, {}) for name in ("tunnel", "soil")},
         "frequency_hz": fem.frequencies_hz().tolist(),
-        "receivers": [{k: r.get(k) for k in ("name", "x_m", "y_m")} for r in site.get("receivers", [])],
+        "receivers": list(expand_receivers(site)),
         "footprint": {k: rail.get(k) for k in ("pad_footprint_length_m", "pad_footprint_width_m")},
         "settings": settings,
     }
@@ -119,7 +122,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
             return SoilFRF.from_netcdf(entry)
         except (OSError, ValueError) as error:  # corrupt or truncated: recompute
             logger.warning("recomputing the 2.5D FRFs: cache entry %s unreadable (%s)", entry, error)
-    frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
+    frf = compute_25d(site, fem.frequencies_hz(), settings=settings_25d(fem), client=client,
                       progress=progress)
     frf = replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
     if entry is not None:

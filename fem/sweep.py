@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from coupling.site import expand_receivers
+
 from .materials import as_elastic_material
 from .parallel import DEFAULT_CHUNK_FREQUENCIES, BandJob, load_frequency, plan_chunks, run_chunks, save_frequency
 from .settings import FemSettings
@@ -53,7 +55,7 @@ def request_key(site: dict) -> str:
     content = {
         "version": MODEL_VERSION,
         **{name: site.get(name, {}) for name in ("tunnel", "soil", "model", "mesh", "fem")},
-        "receivers": [{k: r.get(k) for k in ("name", "x_m", "y_m")} for r in site.get("receivers", [])],
+        "receivers": list(expand_receivers(site)),
         "footprint": {k: rail.get(k) for k in ("pad_footprint_length_m", "pad_footprint_width_m")},
     }
     return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -101,7 +103,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
         chunk_frequencies = DEFAULT_CHUNK_FREQUENCIES[settings.sweep]
     domain = mesh_pkg.TunnelDomain.from_site(site)
     mesh_settings = mesh_pkg.MeshSettings.from_site(site)
-    receivers = mesh_pkg.receivers_from_site(site)
+    receivers = mesh_pkg.receivers_from_site({"receivers": list(expand_receivers(site))})  # every form as points
     key = request_key(site)
     bands = settings.bands()
     if frequencies_hz is not None:

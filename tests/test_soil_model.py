@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _turin():
-    return tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    return tomllib.loads((REPO / "sites" / "turin_fullspace.toml").read_text())
 
 
 def _small_25d():
@@ -55,7 +55,9 @@ def test_shipped_turin_dataset_matches_the_site_file():
 
     shipped = SoilFRF.from_netcdf(REPO / "results" / "turin" / "soil_frf.nc")
     assert shipped.attrs["model"] == "fem2.5d"
-    assert shipped.attrs["site_hash"] == sm.request_key(_turin())
+    # the default site, sites/turin.toml (the ground surface and its receivers), not the full space
+    default = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    assert shipped.attrs["site_hash"] == sm.request_key(default)
     # The whole pad window (39 m between the outer pads) and 1-300 Hz.
     assert shipped.max_distance_m >= 39.0
     assert shipped.frequency_hz[0] == 1.0 and shipped.frequency_hz[-1] == 300.0

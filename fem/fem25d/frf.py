@@ -45,7 +45,8 @@ from .._threads import limited_threads
 from .solvers import make_solver
 from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
 
-__all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function"]
+__all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function",
+           "check_receivers", "section_pml"]
 
 logger = logging.getLogger(__name__)
 
@@ -107,6 +108,21 @@ def section_pml(geometry: SectionGeometry, stretch_length_m: float) -> Perfectly
     top = math.inf if geometry.free_surface else geometry.top_y_m
     return PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, top, geometry.pml_thickness_m,
                                  stretch_length_m)
+
+
+def check_receivers(model: SectionModel, settings: Fem25dSettings) -> None:
+    """Refuse receivers outside the unstretched region of the section (in the PML the response is
+    damped on purpose). A half-space section grows to its receivers, so only a full space can
+    refuse one here; the model itself refuses points above the surface or in the bore."""
+    geometry = section_geometry(model, settings)
+    for r in model.receivers:
+        if not (abs(r.x_m) <= geometry.half_width_m and geometry.bottom_y_m <= r.y_m <= geometry.top_y_m):
+            raise ValueError(
+                f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies outside the unstretched region "
+                f"|x| <= {geometry.half_width_m} m, {geometry.bottom_y_m} <= y <= {geometry.top_y_m} m of the "
+                "full-space section; raise study_margin_m, or give the site a ground surface "
+                "([tunnel] axis_depth_m), whose section reaches every receiver"
+            )
 
 
 def _layer_at(model: SectionModel, y: float) -> int:
@@ -210,14 +226,7 @@ def compute_section_frf(
     if not np.all(np.isfinite(frequency)) or frequency.min() <= 0 or np.any(np.diff(frequency) <= 0):
         raise ValueError(f"frequency_hz must be finite, > 0 Hz and strictly increasing, got {frequency}")
     distance = settings.distance_m
-    geometry = section_geometry(model, settings)
-    for r in model.receivers:
-        if not (abs(r.x_m) <= geometry.half_width_m and geometry.bottom_y_m <= r.y_m <= geometry.top_y_m):
-            raise ValueError(
-                f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies outside the unstretched region "
-                f"|x| <= {geometry.half_width_m} m, {geometry.bottom_y_m} <= y <= {geometry.top_y_m} m; "
-                "raise study_margin_m"
-            )
+    check_receivers(model, settings)
     invert = np.zeros((frequency.size, distance.size), dtype=complex)
     receivers = np.zeros((frequency.size, len(model.receivers), distance.size), dtype=complex)
     stats = {"bands": [], "wavenumbers": np.zeros(frequency.size, dtype=int),
@@ -410,6 +419,12 @@ def to_soil_frf(result: SectionFRF, model: SectionModel, settings: Fem25dSetting
         "timings": json.dumps({f"{b['lower_hz']:g}-{b['upper_hz']:g} Hz": {
             "dofs": b["n_dofs"], "setup_s": round(b["setup_s"], 3), "seconds": round(b["seconds"], 3)} for b in bands}),
     }
+    if model.surface_y_m is not None:  # the section's drawing for the surface figures (coupling.prediction)
+        attrs["surface_y_m"] = repr(float(model.surface_y_m))
+        attrs["interfaces_y_m"] = " ".join(repr(float(y)) for y in model.interfaces_y_m)
+        if model.has_tunnel:
+            attrs["tunnel_inner_radius_m"] = repr(float(model.inner_radius_m))
+            attrs["lining_thickness_m"] = repr(float(model.lining_thickness_m))
     return SoilFRF(
         frequency_hz=result.frequency_hz,
         distance_m=result.distance_m,
