@@ -266,8 +266,24 @@ class SoilFRF:
 
     # ------------------------------------------------------------------ netCDF
 
-    def to_netcdf(self, path: str | Path) -> None:
-        """Write the dataset to netCDF4/HDF5 (xarray, h5netcdf engine), attrs kept."""
+    def to_netcdf(self, path: str | Path, *, single_precision: bool = False) -> None:
+        """Write the dataset to netCDF4/HDF5 (xarray, h5netcdf engine), attrs kept.
+
+        ``single_precision=True`` stores the receptances as float32, compressed (zlib): half the
+        size or less, at a relative rounding of 6e-8, far below the FEM's own error (a shipped
+        dataset with many receivers); the checksum is that of the rounded values, which is what a
+        reader gets back.
+        """
+        if single_precision:
+            import dataclasses
+
+            rounded = dataclasses.replace(
+                self, invert_m_per_n=self.invert_m_per_n.astype(np.complex64).astype(complex),
+                receiver_m_per_n=self.receiver_m_per_n.astype(np.complex64).astype(complex))
+            return rounded._to_netcdf(path, single_precision=True)
+        return self._to_netcdf(path, single_precision=False)
+
+    def _to_netcdf(self, path, *, single_precision: bool) -> None:
         import xarray as xr
 
         dataset = xr.Dataset(
@@ -288,8 +304,11 @@ class SoilFRF:
         )
         for name in ("invert_re", "invert_im", "receiver_re", "receiver_im"):
             dataset[name].attrs["units"] = "m/N"
+        encoding = ({name: {"dtype": "float32", "zlib": True, "complevel": 4, "shuffle": True}
+                     for name in ("invert_re", "invert_im", "receiver_re", "receiver_im")}
+                    if single_precision else None)
         with atomic_path(path) as temporary:
-            dataset.to_netcdf(temporary, engine="h5netcdf")
+            dataset.to_netcdf(temporary, engine="h5netcdf", encoding=encoding)
         logger.info("wrote soil FRF dataset %s (%d frequencies, %d distances, %d receivers)",
                     path, self.frequency_hz.size, self.distance_m.size, len(self.receiver_names))
 

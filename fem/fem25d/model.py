@@ -162,14 +162,14 @@ class SectionModel:
         if self.lining is not None:
             _number(self.inner_radius_m, "inner_radius_m", "m")
             _number(self.lining_thickness_m, "lining_thickness_m", "m")
+        if self.surface_y_m is not None:
+            self._check_surface()
         for r in self.receivers:
             if self.lining is not None and math.hypot(r.x_m, r.y_m) < self.inner_radius_m * (1 - 1e-6):
                 raise ValueError(
                     f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies inside the tunnel cavity "
                     f"(radius {self.inner_radius_m} m)"
                 )
-        if self.surface_y_m is not None:
-            self._check_surface()
 
     def _check_surface(self) -> None:
         """The half-space checks: tunnel, interfaces and receivers below the surface, meshable layers."""

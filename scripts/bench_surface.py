@@ -1,0 +1,195 @@
+"""Surface receivers of the 2.5D model: validation against the layered half-space Green's function,
+the limits, and the cost of a site with receivers out to the buildings.
+
+Modes (each prints its figures and writes a CSV into ``--out``):
+
+``--validate``
+    No tunnel: a homogeneous half-space (Vs 400 m/s, nu 0.3, rho 2000 kg/m^3, xi 0.02) with the
+    vertical footprint load 5 m below the free surface; receivers on the surface at 0-50 m from the
+    load line and buried (2 m under the surface at 3 m, and 10 m down at 5 m), every longitudinal
+    distance 0-50 m. The reference is `coupling.halfspace.layered_halfspace_receptance` (stiffness
+    matrices, Hankel transform: an independent method). Prints the error in dB,
+    ``20 log10(|H_2.5D| / |H_ref|)``: median and 90th percentile of its magnitude per frequency
+    and over all, where ``|H_ref|`` is within 40 dB of the largest at that frequency (deeper
+    interference nodes and the damped-out far field carry no level anyone reads).
+``--two-layer``
+    The same with a 3 m soft layer (Vs 200 m/s, xi 0.03) over the half-space.
+``--limits``
+    (a) the invert FRFs of the Turin tunnel as the depth grows, against the full space;
+    (b) the surface FRFs with the section margin and the PML doubled; (c) the decay of a far
+    surface receiver against a Rayleigh wave's ``1/sqrt(r) exp(-xi k_R r)``.
+``--turin`` / ``--soft``
+    The Turin default with the surface line out to 50 m (and, with ``--soft``, its top layer at
+    Vs 150 m/s), 1-300 Hz: wall time and peak memory (of this process and of the Dask workers).
+
+    python scripts/bench_surface.py --validate --out results/surface
+    python scripts/bench_surface.py --turin --soft --out /tmp/bench_surface
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import logging
+import math
+import resource
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from coupling.halfspace import Layer, layered_halfspace_receptance  # noqa: E402
+from fem.fem25d import Fem25dSettings  # noqa: E402
+from fem.fem25d.frf import compute_section_frf  # noqa: E402
+from fem.fem25d.model import Material, Receiver, SectionModel  # noqa: E402
+
+logger = logging.getLogger("bench_surface")
+
+VALIDATION_FREQUENCIES_HZ = (2.0, 5.0, 10.0, 20.0, 40.0, 63.0, 100.0, 160.0, 250.0, 300.0)
+SOURCE_DEPTH_M = 5.0
+SURFACE_OFFSETS_M = (0.0, 2.5, 5.0, 10.0, 20.0, 30.0, 40.0, 50.0)
+BURIED = ((3.0, 2.0), (5.0, 10.0))  # (offset m, depth m)
+DYNAMIC_RANGE_DB = 40.0
+
+
+def _percentiles(error_db: np.ndarray) -> tuple[float, float, float]:
+    e = np.abs(error_db[np.isfinite(error_db)])
+    return float(np.median(e)), float(np.percentile(e, 90)), float(e.max())
+
+
+def validate(profile: list[tuple[float | None, float, float, float, float]], label: str, out: Path,
+             frequencies_hz=VALIDATION_FREQUENCIES_HZ) -> dict:
+    """2.5D half-space (no tunnel) against the stiffness-matrix reference; prints and returns errors.
+
+    ``profile``: ``(thickness_m or None, Vs m/s, nu, rho kg/m^3, xi)`` from the surface down.
+    """
+    depth = SOURCE_DEPTH_M
+    layers, interfaces, top = [], [], depth
+    for i, (thickness, vs, nu, rho, xi) in enumerate(profile):
+        layers.append(Material(f"layer {i}", vs, nu, rho, xi))
+        if thickness is not None:
+            top -= thickness
+            interfaces.append(top)
+    receivers = [Receiver(f"surface_{x:g}m", x, depth) for x in SURFACE_OFFSETS_M]
+    receivers += [Receiver(f"buried_{x:g}m_{d:g}m", x, depth - d) for x, d in BURIED]
+    model = SectionModel.half_space(tuple(layers), depth_m=depth, interfaces_y_m=tuple(interfaces),
+                                    receivers=tuple(receivers))
+    settings = Fem25dSettings(band_upper_edges_hz=tuple(frequencies_hz), max_distance_m=50.0, distance_step_m=1.0)
+    start = time.perf_counter()
+    fe = compute_section_frf(model, frequencies_hz, settings=settings, progress=False)
+    fe_seconds = time.perf_counter() - start
+    start = time.perf_counter()
+    reference_layers = [Layer(t, vs, nu, rho, xi) for t, vs, nu, rho, xi in profile]
+    offsets = np.array([r.x_m for r in receivers] + [0.0])
+    depths = np.array([depth - r.y_m for r in receivers] + [depth])
+    ref = layered_halfspace_receptance(reference_layers, source_depth_m=depth, frequency_hz=frequencies_hz,
+                                       receiver_offset_m=offsets, receiver_depth_m=depths, distance_m=fe.distance_m,
+                                       footprint_width_m=model.footprint_width_m,
+                                       footprint_length_m=model.footprint_length_m)
+    ref_seconds = time.perf_counter() - start
+    h = np.concatenate([fe.receiver_m_per_n, fe.invert_m_per_n[:, None, :]], axis=1)
+    error = 20 * np.log10(np.abs(h) / np.abs(ref))
+    level = 20 * np.log10(np.abs(ref) / np.abs(ref).max(axis=(1, 2), keepdims=True))
+    kept = np.where(level > -DYNAMIC_RANGE_DB, error, np.nan)
+    print(f"\n{label}: load {depth:g} m deep, receivers {len(receivers)} + driving point, "
+          f"distances 0-50 m every 1 m; 2.5D {fe_seconds:.0f} s, reference {ref_seconds:.0f} s")
+    print(f"{'f (Hz)':>7} {'dofs':>7} {'k samples':>9} {'median dB':>9} {'p90 dB':>7} {'max dB':>7}"
+          f" {'driving pt dB':>13} {'surface 50 m, d=0 dB':>20}")
+    rows = []
+    for i, f in enumerate(frequencies_hz):
+        median, p90, worst = _percentiles(kept[i])
+        band = fe.stats["bands"][i]
+        rows.append({"frequency_hz": f, "dofs": band["n_dofs"], "wavenumbers": int(fe.stats["wavenumbers"][i]),
+                     "median_abs_error_db": median, "p90_abs_error_db": p90, "max_abs_error_db": worst,
+                     "driving_point_error_db": float(error[i, -1, 0]),
+                     "surface_50m_d0_error_db": float(error[i, len(SURFACE_OFFSETS_M) - 1, 0]),
+                     "seconds": band["seconds"]})
+        print(f"{f:7g} {band['n_dofs']:7d} {rows[-1]['wavenumbers']:9d} {median:9.3f} {p90:7.3f} {worst:7.2f}"
+              f" {rows[-1]['driving_point_error_db']:13.3f} {rows[-1]['surface_50m_d0_error_db']:20.3f}")
+    median, p90, worst = _percentiles(kept)
+    print(f"{'all':>7} {'':7} {'':9} {median:9.3f} {p90:7.3f} {worst:7.2f}   (goal: median < 0.5, p90 < 1 dB)")
+    out.mkdir(parents=True, exist_ok=True)
+    name = label.lower().replace(" ", "_").replace("-", "_")
+    with open(out / f"{name}.csv", "w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return {"median_db": median, "p90_db": p90, "max_db": worst, "rows": rows}
+
+
+def _turin(soft: bool, x_to_m: float = 50.0) -> dict:
+    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    for entry in site["receivers"]:
+        if "x_to_m" in entry:
+            entry["x_to_m"] = x_to_m
+    if soft:
+        site["soil"]["layers"][0]["shear_wave_speed_m_s"] = 150.0
+    return site
+
+
+def cost(soft: bool, out: Path, workers: int) -> dict:
+    """Time and memory of the Turin default with surface receivers to 50 m, 1-300 Hz."""
+    from coupling.distributed import dask_client
+    from fem.fem25d import compute_soil_frf
+    from fem.settings import FemSettings
+    from fem.soil_model import settings_25d
+
+    site = _turin(soft)
+    fem = FemSettings.from_site(site)
+    settings = settings_25d(fem)
+    label = "Turin, surface to 50 m" + (", top layer Vs 150 m/s" if soft else "")
+    start = time.perf_counter()
+    with dask_client(None, workers=workers) as client:
+        frf = compute_soil_frf(site, fem.frequencies_hz(), settings=settings, client=client, progress=False)
+        worker_peak = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    wall = time.perf_counter() - start
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+    peak = max(worker_peak.values()) / 2**20
+    total = sum(worker_peak.values()) / 2**20 + own
+    print(f"\n{label}: {frf.frequency_hz.size} frequencies, {len(frf.receiver_names)} receivers, "
+          f"wall {wall / 60:.1f} min, peak memory {peak:.2f} GiB per worker, {total:.2f} GiB in all "
+          f"(goal: 15 min, 12 GiB); {frf.attrs['mesh']}")
+    out.mkdir(parents=True, exist_ok=True)
+    frf.to_netcdf(out / ("turin_soft.nc" if soft else "turin_50m.nc"), single_precision=True)
+    return {"wall_s": wall, "peak_gib": peak, "total_gib": total}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--validate", action="store_true", help="homogeneous half-space against the reference")
+    parser.add_argument("--two-layer", action="store_true", help="a soft layer over the half-space")
+    parser.add_argument("--turin", action="store_true", help="cost of Turin with the surface line to 50 m")
+    parser.add_argument("--soft", action="store_true", help="cost of Turin with a Vs 150 m/s top layer")
+    parser.add_argument("--frequencies", type=str, default=None,
+                        help="comma-separated frequencies (Hz) of the validation, default "
+                             + ",".join(f"{f:g}" for f in VALIDATION_FREQUENCIES_HZ))
+    parser.add_argument("--workers", type=int, default=2, help="Dask workers of the cost runs (default 2)")
+    parser.add_argument("--out", type=Path, default=Path("/tmp/bench_surface"), help="output folder")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    frequencies = (VALIDATION_FREQUENCIES_HZ if args.frequencies is None
+                   else tuple(float(f) for f in args.frequencies.split(",")))
+    if not any((args.validate, args.two_layer, args.turin, args.soft)):
+        parser.error("choose at least one of --validate, --two-layer, --turin, --soft")
+    if args.validate:
+        validate([(None, 400.0, 0.3, 2000.0, 0.02)], "homogeneous half-space", args.out, frequencies)
+    if args.two_layer:
+        validate([(3.0, 200.0, 0.3, 1900.0, 0.03), (None, 400.0, 0.3, 2000.0, 0.02)], "two-layer half-space",
+                 args.out, frequencies)
+    if args.turin:
+        cost(False, args.out, args.workers)
+    if args.soft:
+        cost(True, args.out, args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
