@@ -14,10 +14,11 @@ Modes (each prints its figures and writes a CSV into ``--out``):
     interference nodes and the damped-out far field carry no level anyone reads).
 ``--two-layer``
     The same with a 3 m soft layer (Vs 200 m/s, xi 0.03) over the half-space.
+    With one layer it also fits the decay of the surface receivers 20-50 m away against a
+    Rayleigh wave's ``1/sqrt(r) exp(-xi k_R r)``.
 ``--limits``
-    (a) the invert FRFs of the Turin tunnel as the depth grows, against the full space;
-    (b) the surface FRFs with the section margin and the PML doubled; (c) the decay of a far
-    surface receiver against a Rayleigh wave's ``1/sqrt(r) exp(-xi k_R r)``.
+    (a) the invert FRFs of the Turin tunnel (homogeneous soil) as the depth grows, against the
+    full space; (b) the surface FRFs with the section margin and the PML doubled.
 ``--turin`` / ``--soft``
     The Turin default with the surface line out to 50 m (and, with ``--soft``, its top layer at
     Vs 150 m/s), 1-300 Hz: wall time and peak memory (of this process and of the Dask workers).
@@ -115,6 +116,8 @@ def validate(profile: list[tuple[float | None, float, float, float, float]], lab
               f" {rows[-1]['driving_point_error_db']:13.3f} {rows[-1]['surface_50m_d0_error_db']:20.3f}")
     median, p90, worst = _percentiles(kept)
     print(f"{'all':>7} {'':7} {'':9} {median:9.3f} {p90:7.3f} {worst:7.2f}   (goal: median < 0.5, p90 < 1 dB)")
+    if len(profile) == 1:
+        rayleigh_decay(fe, profile[0], receivers)
     out.mkdir(parents=True, exist_ok=True)
     name = label.lower().replace(" ", "_").replace("-", "_")
     with open(out / f"{name}.csv", "w", newline="") as stream:
@@ -122,6 +125,59 @@ def validate(profile: list[tuple[float | None, float, float, float, float]], lab
         writer.writeheader()
         writer.writerows(rows)
     return {"median_db": median, "p90_db": p90, "max_db": worst, "rows": rows}
+
+
+def rayleigh_decay(fe, material, receivers) -> None:
+    """Far surface receivers in the load's section against a Rayleigh wave, ``|H| ~ r^-1/2 exp(-a r)``.
+
+    ``a = xi k_R``: with hysteretic moduli ``(1 + 2i xi)`` every wave speed is ``c sqrt(1 + 2i xi)``,
+    so the Rayleigh wavenumber is ``k_R (1 - i xi)`` to first order. Fit ``log(|H| sqrt(r))`` against
+    ``r`` over the surface receivers 20-50 m from the load line (``d = 0``) and compare the slope.
+    """
+    from coupling.halfspace import rayleigh_wave_speed_m_s
+
+    _, vs, nu, _, xi = material
+    c_r = rayleigh_wave_speed_m_s(vs, nu)
+    names = [r.name for r in receivers]
+    far = [(r.x_m, i) for i, r in enumerate(receivers) if r.name.startswith("surface_") and r.x_m >= 20.0]
+    r = np.hypot([x for x, _ in far], SOURCE_DEPTH_M)
+    print(f"Rayleigh decay, surface receivers {[names[i] for _, i in far]} at d = 0 (c_R = {c_r:.1f} m/s):")
+    print(f"{'f (Hz)':>7} {'fitted a (1/m)':>15} {'xi k_R (1/m)':>13} {'ratio':>6}")
+    for j, f in enumerate(fe.frequency_hz):
+        amplitude = np.abs(fe.receiver_m_per_n[j, [i for _, i in far], 0]) * np.sqrt(r)
+        slope = -np.polyfit(r, np.log(amplitude), 1)[0]
+        expected = xi * 2 * math.pi * f / c_r
+        print(f"{f:7g} {slope:15.4f} {expected:13.4f} {slope / expected:6.2f}")
+
+
+def limits(out: Path) -> None:
+    """(a) invert FRFs as the depth grows, against the full space; (b) surface FRFs with the margin
+    and the PML doubled."""
+    material = Material("soil", 400.0, 0.3, 2000.0, 0.02)
+    site = tomllib.loads((REPO / "sites" / "turin_fullspace.toml").read_text())
+    tunnel = SectionModel.from_site(site)
+    frequencies = [10.0, 40.0]
+    settings = Fem25dSettings(band_upper_edges_hz=tuple(frequencies), max_distance_m=20.0, distance_step_m=1.0)
+    full = compute_section_frf(tunnel, frequencies, settings=settings, progress=False).invert_m_per_n
+    print("\n(a) invert FRF of the Turin tunnel in a half-space against the full space "
+          "(max over 0-20 m of |H - H_full| / max |H_full|):")
+    import dataclasses
+
+    for depth in (10.0, 20.0, 40.0):
+        model = dataclasses.replace(tunnel, surface_y_m=depth)
+        h = compute_section_frf(model, frequencies, settings=settings, progress=False).invert_m_per_n
+        diff = np.abs(h - full).max(axis=1) / np.abs(full).max(axis=1)
+        print(f"  axis depth {depth:4g} m: " + ", ".join(f"{f:g} Hz {100 * d:.2f} %" for f, d in zip(frequencies, diff)))
+    print("(b) surface FRFs (half-space, load 5 m deep, receivers 0-20 m) with the margin and the PML doubled:")
+    receivers = tuple(Receiver(f"s{x:g}", x, SOURCE_DEPTH_M) for x in (0.0, 5.0, 10.0, 20.0))
+    base = SectionModel.half_space((material,), depth_m=SOURCE_DEPTH_M, receivers=receivers)
+    runs = []
+    for margin, pml in ((2.0, 4.0), (4.0, 8.0)):
+        st = dataclasses.replace(settings, study_margin_m=margin, pml_thickness_m=pml, pml_elements=int(2 * pml))
+        runs.append(compute_section_frf(base, frequencies, settings=st, progress=False).receiver_m_per_n)
+    change = np.abs(20 * np.log10(np.abs(runs[1]) / np.abs(runs[0])))
+    for j, f in enumerate(frequencies):
+        print(f"  {f:g} Hz: largest change {change[j].max():.3f} dB, median {np.median(change[j]):.3f} dB")
 
 
 def _turin(soft: bool, x_to_m: float = 50.0) -> dict:
@@ -166,6 +222,7 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--validate", action="store_true", help="homogeneous half-space against the reference")
     parser.add_argument("--two-layer", action="store_true", help="a soft layer over the half-space")
+    parser.add_argument("--limits", action="store_true", help="depth -> full space; margin and PML doubled")
     parser.add_argument("--turin", action="store_true", help="cost of Turin with the surface line to 50 m")
     parser.add_argument("--soft", action="store_true", help="cost of Turin with a Vs 150 m/s top layer")
     parser.add_argument("--frequencies", type=str, default=None,
@@ -177,13 +234,15 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.WARNING)
     frequencies = (VALIDATION_FREQUENCIES_HZ if args.frequencies is None
                    else tuple(float(f) for f in args.frequencies.split(",")))
-    if not any((args.validate, args.two_layer, args.turin, args.soft)):
-        parser.error("choose at least one of --validate, --two-layer, --turin, --soft")
+    if not any((args.validate, args.two_layer, args.limits, args.turin, args.soft)):
+        parser.error("choose at least one of --validate, --two-layer, --limits, --turin, --soft")
     if args.validate:
         validate([(None, 400.0, 0.3, 2000.0, 0.02)], "homogeneous half-space", args.out, frequencies)
     if args.two_layer:
         validate([(3.0, 200.0, 0.3, 1900.0, 0.03), (None, 400.0, 0.3, 2000.0, 0.02)], "two-layer half-space",
                  args.out, frequencies)
+    if args.limits:
+        limits(args.out)
     if args.turin:
         cost(False, args.out, args.workers)
     if args.soft:

@@ -20,7 +20,8 @@ SMALL = ["--soil", "stokes", "--frequency-min-hz", "5", "--frequency-max-hz", "1
 
 
 def _site(tmp_path) -> Path:
-    text = (REPO / "sites" / "turin.toml").read_text()
+    # the paper's full space: one receiver, the lining sensor (the surface default is tests/test_surface.py)
+    text = (REPO / "sites" / "turin_fullspace.toml").read_text()
     text = text.replace("sample_rate_hz = 1024.0", "sample_rate_hz = 256.0")
     path = tmp_path / "small.toml"
     path.write_text(text)

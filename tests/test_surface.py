@@ -34,7 +34,7 @@ def test_receiver_forms_expand_to_points():
     assert points["invert_sensor"] == (0.6, -3.3467)
     assert points["building"] == (20.0, depth - 1.5)
     line = [n for n in points if n.startswith("surface_")]
-    assert line == [f"surface_{x:g}m" for x in range(0, 31, 5)]
+    assert line == [f"surface_{x:g}m" for x in np.arange(0.0, 20.1, 2.5)]
     assert all(points[n][1] == depth for n in line)
     assert list(points)[0] == "building"  # the site's order: the building leads the report
 
@@ -137,7 +137,7 @@ def test_half_space_section_has_a_free_top_and_reaches_the_receivers():
     settings = Fem25dSettings()
     g = section_geometry(model, settings)
     assert g.free_surface and g.top_y_m == g.y_max_m == 15.0
-    assert g.half_width_m == 30.0 + 2.0  # the farthest receiver plus the margin
+    assert g.half_width_m == 20.0 + 2.0  # the farthest receiver plus the margin
     pml = section_pml(g, 10.0)
     sx, sy = pml.stretch(np.array([1.0, 1.0]), np.array([15.0, g.bottom_y_m - 1.0]))
     assert sy[0] == 1 and sy[1] != 1  # no stretch under the surface, stretched below the bottom
@@ -184,3 +184,17 @@ def test_a_soft_top_layer_matches_the_stiffness_matrix_solution():
     error = _compare([(1.5, 200.0, 0.3, 1900.0, 0.03), (None, 400.0, 0.3, 2000.0, 0.02)], 3.0,
                      [(0.0, 0.0), (5.0, 0.0)], 30.0)
     assert np.abs(error).max() < 0.3, error
+
+
+def test_surface_figures_are_drawn(tmp_path):
+    from coupling import plots
+
+    offset = np.arange(0.0, 20.1, 2.5)
+    path = plots.plot_level_vs_distance(tmp_path / "levels.png", offset, {"overall": 80 - offset, "63 Hz": 70 - 2 * offset},
+                                        reference={"invert_sensor": 95.0}, title="t")
+    assert path.stat().st_size > 10_000
+    xy = np.c_[np.r_[offset, 20.0, 0.6], np.r_[np.full(offset.size, 15.0), 13.5, -3.35]]
+    path = plots.plot_section_map(tmp_path / "map.png", xy, np.linspace(60, 90, xy.shape[0]), title="t",
+                                  surface_y_m=15.0, inner_radius_m=3.4, lining_thickness_m=0.3,
+                                  interfaces_y_m=(11.0, 5.0), labels={"building": (20.0, 13.5)})
+    assert path.stat().st_size > 10_000
