@@ -143,12 +143,16 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
     parse(lambda: AssessmentSettings.from_site(site).transfer(base_dir=base_dir))
     domain = parse(lambda: mesh.TunnelDomain.from_site(site))
     settings = parse(lambda: mesh.MeshSettings.from_site(site))
-    receivers = coupling.receivers if coupling is not None else None  # points of every receiver form
     fem_settings = None
     if isinstance(fem_table, dict) and not set(fem_table) - known:
         fem_settings = parse(lambda: FemSettings.from_site(site))
     model_name = fem_table.get("model", "fem3d") if isinstance(fem_table, dict) else "fem3d"
     fem = fem and model_name == "fem3d"
+    receivers = None
+    if coupling is not None and model_name != "fem2.5d":  # every receiver form as points, x >= 0 (quarter model)
+        from coupling.site import expand_receivers
+
+        receivers = parse(lambda: mesh.receivers_from_site({"receivers": list(expand_receivers(site))}))
 
     if domain is not None:
         materials = [(f"soil.layers[{i}].poisson_ratio", layer.poisson_ratio)

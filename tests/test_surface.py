@@ -97,7 +97,7 @@ def test_tunnel_above_ground_is_refused():
     (lambda s: s["soil"]["layers"][1].update(thickness_m=9.0), "cuts the tunnel lining"),
     (lambda s: s["soil"]["layers"][0].update(thickness_m=0.05), "cannot be meshed"),
     (lambda s: s["receivers"].append(dict(name="roof", x_m=5.0, y_m=16.0)), "above the ground surface"),
-    (lambda s: s["receivers"].append(dict(name="bore", x_m=0.0, y_m=0.0)), "inside the tunnel cavity"),
+    (lambda s: s["receivers"].append(dict(name="bore", x_m=0.0, y_m=0.0)), "inside the tunnel bore"),
 ])
 def test_bad_half_space_sections_are_refused_with_the_key(change, message):
     site = _turin()

@@ -167,8 +167,8 @@ class SectionModel:
         for r in self.receivers:
             if self.lining is not None and math.hypot(r.x_m, r.y_m) < self.inner_radius_m * (1 - 1e-6):
                 raise ValueError(
-                    f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies inside the tunnel cavity "
-                    f"(radius {self.inner_radius_m} m)"
+                    f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m is inside the tunnel bore (the cavity, "
+                    f"radius {self.inner_radius_m} m): move it onto the lining's inner surface or beyond"
                 )
 
     def _check_surface(self) -> None:
