@@ -223,13 +223,13 @@ def plot_level_vs_distance(path, offset_m, series: Mapping[str, np.ndarray], *, 
         line, = ax.plot(x, np.asarray(values, dtype=float), marker="o", ms=3, label=label)
     for label, value in (reference or {}).items():
         ax.axhline(float(value), ls="--", lw=1, color="0.4")
-        ax.annotate(label, (x.max() if x.size else 0.0, float(value)), textcoords="offset points",
-                    xytext=(-4, 3), ha="right", fontsize=8, color="0.3")
+        ax.annotate(label, (x.min() if x.size else 0.0, float(value)), textcoords="offset points",
+                    xytext=(4, 3), ha="left", fontsize=8, color="0.3")
     ax.set_xlabel("horizontal distance from the tunnel axis (m)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best")
     return _save(fig, path)
 
 
@@ -288,7 +288,7 @@ def plot_section_map(path, points_xy_m, level_db, *, title: str, surface_y_m: fl
         ax.add_patch(Annulus((0.0, 0.0), inner_radius_m + lining_thickness_m, max(lining_thickness_m, 1e-3),
                              color="0.5", zorder=2))
     for name, (px, py) in (labels or {}).items():
-        ax.annotate(name, (px, py), xytext=(4, -10), textcoords="offset points", fontsize=8, zorder=4)
+        ax.annotate(name, (px, py), xytext=(-4, -10), textcoords="offset points", fontsize=8, zorder=4, ha="right")
     ax.set_aspect("equal")
     ax.set_xlabel("x, horizontal from the tunnel axis (m)")
     ax.set_ylabel("y, up from the tunnel axis (m)")
