@@ -4,11 +4,11 @@ import math
 
 import numpy as np
 import pytest
-from scipy import integrate, special
+from scipy import integrate, sparse, special
+from scipy.sparse import linalg as sparse_linalg
 
 from coupling.greens import stokes_green, stokes_soil_frf
-from coupling.halfspace import Layer, layered_halfspace_receptance, rayleigh_wave_speed_m_s
-from coupling import halfspace
+from coupling.halfspace import Layer, layered_halfspace_receptance, layered_soil_frf, rayleigh_wave_speed_m_s
 from coupling.halfspace import _layered_response, _profile
 
 SAND = dict(shear_wave_speed_m_s=300.0, poisson_ratio=0.3, density_kg_m3=2000.0, damping_ratio=0.02)
@@ -24,7 +24,7 @@ def _receptance(layers, **kwargs):
 def _lamb_parts(layer, omega, k):
     """Surface load on a half-space: w(k) = -k_s^2 nu_p / (mu F(k)), F the Rayleigh function.
 
-    (Derived by hand from the potentials; Graff, *Wave motion in elastic solids*, eq. 8.1.20.)
+    (Derived by hand from the P and SV potentials; the denominator is the Rayleigh function.)
     Returns the numerator, F and dF/dk.
     """
     mu = layer.shear_modulus_pa
@@ -49,7 +49,7 @@ def test_stiffness_kernel_is_the_closed_form_of_lambs_problem():
     assert abs(kernel[0] / static[0] - 1) < 1e-5
 
 
-@pytest.mark.parametrize("frequency", [50.0, 120.0])
+@pytest.mark.parametrize("frequency", [50.0, 300.0])
 def test_deep_point_source_is_the_full_space_stokes_solution(frequency):
     # 300 m below the surface the reflection has travelled 600 m: exp(-xi k_s 600) < 2e-5 at 50 Hz.
     distance = np.array([0.0, 1.0, 3.0, 8.0])
@@ -90,7 +90,7 @@ def test_deep_footprint_source_is_the_footprint_averaged_stokes_solution():
 
 
 def _mindlin(radius, depth, source_depth, layer):
-    """Mindlin (1936): vertical displacement of a half-space, vertical point force at depth c."""
+    """Mindlin (Physics 7, 1936): vertical displacement of a half-space, vertical force at depth c."""
     mu, nu, c, z = layer.shear_modulus_pa, layer.poisson_ratio, source_depth, depth
     r1, r2 = np.hypot(radius, z - c), np.hypot(radius, z + c)
     return ((3 - 4 * nu) / r1 + (8 * (1 - nu) ** 2 - (3 - 4 * nu)) / r2 + (z - c) ** 2 / r1**3
@@ -125,7 +125,7 @@ def test_lamb_far_field_is_the_rayleigh_wave():
     # equation; the body waves along the surface decay like R^-2 (times their own damping).
     layer = Layer(None, 200.0, 0.3, 2000.0, 0.01)
     c_r = rayleigh_wave_speed_m_s(200.0, 0.3)
-    assert c_r == pytest.approx(0.9274 * 200.0, rel=1e-4)      # nu = 0.3 (Achenbach, Table 5.1)
+    assert c_r == pytest.approx(0.9274 * 200.0, rel=1e-4)      # the known c_R / V_s at nu = 0.3
     f = 200.0
     omega = 2 * math.pi * f
     k_r = omega / (c_r * np.sqrt(1 + 0.02j))
@@ -167,7 +167,7 @@ def test_reciprocity_in_a_two_layer_half_space():
 
 
 def test_two_layer_result_converges_with_the_quadrature_tolerance():
-    kwargs = dict(source_depth_m=10.0, frequency_hz=[4.0, 60.0, 250.0],
+    kwargs = dict(source_depth_m=10.0, frequency_hz=[2.0, 60.0, 300.0],
                   receiver_offset_m=[0.0, 0.0, 20.0, 50.0], receiver_depth_m=[10.0, 0.0, 0.0, 0.0],
                   distance_m=[0.0, 5.0, 25.0, 50.0], footprint_width_m=0.3, footprint_length_m=0.2)
     loose = _receptance([SOFT, STIFF], rtol=1e-4, **kwargs)
@@ -192,12 +192,15 @@ def test_two_layer_result_converges_with_the_quadrature_tolerance():
     (dict(source_depth_m=6.0), "lies on a layer interface"),
     (dict(frequency_hz=[0.0, 10.0]), "frequency_hz must be finite and > 0 Hz"),
     (dict(receiver_depth_m=[-2.0]), "receiver_depth_m must be finite and >= 0 m"),
-    (dict(receiver_offset_m=[1.0, 2.0]), "receiver_offset_m must be finite m with the shape"),
+    (dict(receiver_offset_m=[1.0, 2.0]), "must have one value per receiver, got shapes"),
+    (dict(receiver_offset_m=[np.inf]), "receiver_offset_m must be finite, got inf m"),
+    (dict(receiver_offset_m=["east"]), "receiver_offset_m must be numbers in m"),
     (dict(distance_m=[np.nan]), "distance_m must be finite"),
     (dict(footprint_width_m=0.3), "must both be 0 .point force. or both > 0"),
     (dict(footprint_length_m=-0.2), "footprint_length_m must be a finite number >= 0 m"),
     (dict(rtol=0.5), r"rtol must be in \[1e-13, 1e-2\]"),
     (dict(quadrature_order=1), "quadrature_order must be an integer >= 2"),
+    (dict(radial_step=2.0), r"radial_step must be in \[0, 1\] rad"),
     (dict(receiver_offset_m=[0.0], receiver_depth_m=[10.0]), "displacement is infinite"),
     (dict(receiver_offset_m=[0.1], receiver_depth_m=[10.0], footprint_width_m=0.3,
           footprint_length_m=0.2), "lies on the footprint's strip"),
@@ -253,15 +256,14 @@ def test_lamb_near_field_is_an_independent_quadpack_integral():
     np.testing.assert_allclose(h, expected, rtol=1e-6)
 
 
-def test_radial_spline_matches_direct_evaluation(monkeypatch):
-    # Many receivers and distances go through the quintic spline on a radial grid; a tiny grid
-    # step forces the direct J0 sum at every radius.
+def test_radial_spline_matches_direct_evaluation():
+    # Many receivers and distances go through the quintic spline on a radial grid;
+    # radial_step=0 sums J0 at every radius.
     kwargs = dict(source_depth_m=9.0, frequency_hz=[3.0, 120.0, 300.0],
                   receiver_offset_m=[0.0, 0.0, 25.0, 4.0], receiver_depth_m=[9.0, 0.0, 0.0, 9.0],
                   distance_m=np.linspace(0.0, 50.0, 11), footprint_width_m=0.3, footprint_length_m=0.2)
     spline = _receptance([SOFT, STIFF], **kwargs)
-    monkeypatch.setattr(halfspace, "_SPLINE_STEP", 1e-6)
-    direct = _receptance([SOFT, STIFF], **kwargs)
+    direct = _receptance([SOFT, STIFF], radial_step=0.0, **kwargs)
     np.testing.assert_allclose(spline, direct, rtol=2e-7)
 
 
@@ -298,3 +300,117 @@ def test_footprint_results_tend_to_the_point_results_away_from_the_load():
                                      **kwargs) - point) for a in (0.1, 0.05)]
         assert np.all(change[1] < 1e-3 * np.abs(point))
         np.testing.assert_allclose(change[0] / change[1], 4.0, rtol=0.05)
+
+
+def test_soil_frf_wraps_the_receptances_in_fem_axes():
+    # FEM axes: y up, the load at (0, -3) m, 10 m deep: the surface is at y = 7 m.
+    frequency, distance = np.array([5.0, 40.0]), np.array([0.0, 2.0, 8.0])
+    frf = layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
+                           footprint_length_m=0.2, footprint_width_m=0.3,
+                           receivers={"building": (20.0, 7.0), "deep": (1.0, -6.0)},
+                           load_xy_m=(0.0, -3.0), progress=False)
+    direct = _receptance([SOFT, STIFF], source_depth_m=10.0, frequency_hz=frequency,
+                         receiver_offset_m=[0.0, 20.0, 1.0], receiver_depth_m=[10.0, 0.0, 13.0],
+                         distance_m=distance, footprint_width_m=0.3, footprint_length_m=0.2)
+    np.testing.assert_allclose(frf.invert_m_per_n, direct[:, 0], rtol=1e-12)
+    np.testing.assert_allclose(frf.receiver_m_per_n, direct[:, 1:], rtol=1e-12)
+    assert frf.attrs["model"] == "layered-halfspace" and frf.receiver_names == ("building", "deep")
+    with pytest.raises(ValueError, match="'roof' at .* lies above the ground surface y = 7.0 m"):
+        layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
+                         footprint_length_m=0.2, footprint_width_m=0.3, receivers={"roof": (0.0, 8.0)},
+                         load_xy_m=(0.0, -3.0), progress=False)
+    with pytest.raises(ValueError, match="'pad' at .* lies on the loaded footprint's strip"):
+        layered_soil_frf(frequency, distance, layers=[SOFT, STIFF], source_depth_m=10.0,
+                         footprint_length_m=0.2, footprint_width_m=0.3, receivers={"pad": (0.1, -3.0)},
+                         load_xy_m=(0.0, -3.0), progress=False)
+
+
+def _finite_element_kernel(layers, omega, k, source_depth, depths, base_depth, per_wavelength):
+    """w(k) at ``depths`` by linear finite elements in z (free surface, fixed base far below).
+
+    An independent discretisation of the same plane-strain problem (``u, w ~ exp(-i k x)``, z
+    down): per element the weak form gives ``(lambda+2mu) k^2 M + mu S - rho w^2 M`` (u-u),
+    ``(lambda+2mu) S + mu k^2 M - rho w^2 M`` (w-w), ``i k (lambda C - mu C^T)`` (u-w) and
+    ``i k (mu C - lambda C^T)`` (w-u), with ``M = int N N``, ``S = int N' N'``, ``C = int N N'``.
+    """
+    tops = np.concatenate([[0.0], np.cumsum([layer.thickness_m for layer in layers[:-1]])])
+    bounds = [*tops, base_depth]
+    z = [0.0]
+    for i, layer in enumerate(layers):
+        step = 2 * math.pi * min(layer.shear_wave_speed_m_s / omega, 1 / k) / per_wavelength
+        cuts = sorted({bounds[i], bounds[i + 1]}
+                      | {d for d in (source_depth, *depths) if bounds[i] < d < bounds[i + 1]})
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            z.extend(np.linspace(a, b, max(1, math.ceil((b - a) / step)) + 1)[1:])
+    z = np.array(z)
+    m0, s0 = np.array([[2, 1], [1, 2]]) / 6, np.array([[1, -1], [-1, 1]])
+    c0 = np.array([[-0.5, 0.5], [-0.5, 0.5]])
+    h = np.diff(z)
+    index = np.searchsorted(tops, 0.5 * (z[1:] + z[:-1]), side="right") - 1
+    mu = np.array([layers[i].shear_modulus_pa for i in index])
+    p = np.array([layers[i].p_wave_modulus_pa for i in index])
+    rho_w2 = np.array([layers[i].density_kg_m3 for i in index]) * omega**2
+    lam = p - 2 * mu
+
+    def e(a):            # one coefficient per element, broadcast over its 2x2 block
+        return a[:, None, None]
+
+    blocks = {(0, 0): e(p * k**2 * h - rho_w2 * h) * m0 + e(mu / h) * s0,
+              (1, 1): e(p / h) * s0 + e(mu * k**2 * h - rho_w2 * h) * m0,
+              (0, 1): 1j * k * (e(lam) * c0 - e(mu) * c0.T),
+              (1, 0): 1j * k * (e(mu) * c0 - e(lam) * c0.T)}
+    rows, cols, values = [], [], []
+    first = np.arange(h.size)
+    for (i, j), block in blocks.items():
+        for a in range(2):
+            for b in range(2):
+                rows.append(2 * (first + a) + i)
+                cols.append(2 * (first + b) + j)
+                values.append(block[:, a, b])
+    rows, cols, values = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
+    n = 2 * z.size - 2                                   # the base node is fixed
+    matrix = sparse.csc_matrix((values, (rows, cols)), shape=(n + 2, n + 2))[:n, :n]
+    force = np.zeros(n, dtype=complex)
+    force[2 * int(np.argmin(np.abs(z - source_depth))) + 1] = 1.0
+    u = sparse_linalg.spsolve(matrix, force)
+    return np.array([u[2 * int(np.argmin(np.abs(z - d))) + 1] for d in depths])
+
+
+def test_layered_kernel_is_a_converged_finite_element_solution_in_depth():
+    # Two layers at 20 Hz, propagating and evanescent wavenumbers, source in the top layer; the
+    # base 400 m down is far enough for the damped waves (round trip below exp(-25)). Linear
+    # elements converge as h^2 (a factor 4 per halving) and their Richardson value 4 b - a / 3
+    # meets the exact stiffness kernel.
+    soil = [Layer(6.0, 150.0, 0.35, 1800.0, 0.05), Layer(None, 400.0, 0.3, 2000.0, 0.1)]
+    omega = 2 * math.pi * 20.0
+    depths = [0.0, 4.0, 10.0]
+    for k in (0.05, 0.2, 0.5, 0.8, 1.2, 2.0):
+        exact = _layered_response(_profile(soil), omega, np.array([k]), 4.0, np.array(depths))[0]
+        coarse, fine = (_finite_element_kernel(soil, omega, k, 4.0, depths, 400.0, n) for n in (40, 80))
+        errors = np.abs(coarse - exact), np.abs(fine - exact)
+        np.testing.assert_allclose(errors[0] / errors[1], 4.0, rtol=0.1)
+        assert np.all(np.abs((4 * fine - coarse) / 3 - exact) < 3e-4 * np.abs(exact))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("soil", [
+    [Layer(5.0, 150.0, 0.35, 1800.0, 0.005), Layer(None, 800.0, 0.25, 2200.0, 0.005)],   # low damping
+    [Layer(8.0, 800.0, 0.25, 2200.0, 0.02), Layer(None, 150.0, 0.35, 1800.0, 0.03)],     # stiff over soft
+    [Layer(4.0, 180.0, 0.35, 1850.0, 0.03), Layer(10.0, 350.0, 0.3, 1950.0, 0.025),
+     Layer(None, 600.0, 0.3, 2100.0, 0.02)],
+    [Layer(3.0, 150.0, 0.49, 1900.0, 0.03), Layer(None, 400.0, 0.45, 2000.0, 0.02)],     # nu near 0.5
+], ids=["low-damping", "stiff-over-soft", "three-layer", "nu-0.49"])
+@pytest.mark.parametrize("source_depth", [5.5, 30.0])
+def test_the_claimed_range_converges(soil, source_depth):
+    # Corners of the range the FE is compared on: 2 and 300 Hz, 0-50 m, sources 5-30 m deep,
+    # Vs 150-800 m/s: the default against rtol=1e-11 with J0 summed at every radius.
+    kwargs = dict(source_depth_m=source_depth, frequency_hz=[2.0, 60.0, 300.0],
+                  receiver_offset_m=[0.0, 0.0, 25.0, 50.0, 3.0],
+                  receiver_depth_m=[source_depth, 0.0, 0.0, 0.0, source_depth + 2.0],
+                  distance_m=[0.0, 10.0, 50.0], footprint_width_m=0.3, footprint_length_m=0.2)
+    default = _receptance(soil, **kwargs)
+    tight = _receptance(soil, rtol=1e-11, radial_step=0.0, **kwargs)
+    scale = np.abs(tight).max(axis=(1, 2), keepdims=True)
+    assert np.all(np.abs(default - tight) < 1e-8 * scale)
+    assert np.all(np.abs(default - tight) < 1e-6 * np.abs(tight))
+    assert np.all(default[:, 0, 0].imag < 0)
