@@ -53,11 +53,13 @@ def test_request_key_follows_what_changes_the_result():
 def test_shipped_turin_dataset_matches_the_site_file():
     from coupling.soil_frf import SoilFRF
 
-    # the paper's full-space case ships its dataset (single precision, results/turin_fullspace/);
-    # the surface default's (results/turin/soil_frf.nc) is regenerated with scripts/soil_frf.py
-    shipped = SoilFRF.from_netcdf(REPO / "results" / "turin_fullspace" / "soil_frf.nc")
+    # the default site, sites/turin.toml (the ground surface and its receivers)
+    shipped = SoilFRF.from_netcdf(REPO / "results" / "turin" / "soil_frf.nc")
     assert shipped.attrs["model"] == "fem2.5d"
-    assert shipped.attrs["site_hash"] == sm.request_key(_turin())
+    default = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    assert shipped.attrs["site_hash"] == sm.request_key(default), (
+        "results/turin/soil_frf.nc is stale: python scripts/soil_frf.py --site sites/turin.toml "
+        "--out results/turin/soil_frf.nc")
     # The whole pad window (39 m between the outer pads) and 1-300 Hz.
     assert shipped.max_distance_m >= 39.0
     assert shipped.frequency_hz[0] == 1.0 and shipped.frequency_hz[-1] == 300.0
