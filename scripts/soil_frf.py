@@ -71,6 +71,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="memory a band's solve may use per worker, GB (default: the Dask worker's "
                              "limit / $METROVIB_MEMORY_LIMIT_GB / 80 %% of the available memory)")
     parser.add_argument("--strict", action="store_true", help="site-check warnings are errors")
+    parser.add_argument("--single-precision", action="store_true",
+                        help="store the netCDF receptances as compressed float32 (relative rounding 6e-8): "
+                             "a shipped dataset with many receivers, e.g. results/turin/soil_frf.nc")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     return parser.parse_args(argv)
 
@@ -150,7 +153,7 @@ def run_frf(site: dict, out: Path, args: argparse.Namespace):
         with dask_client(args.scheduler, workers=args.workers) as client:
             frf = compute_site_soil_frf(site, client=client, **options)
     out.parent.mkdir(parents=True, exist_ok=True)
-    frf.to_netcdf(out.with_suffix(".nc"))
+    frf.to_netcdf(out.with_suffix(".nc"), single_precision=args.single_precision)
     frf.to_csv(out.with_suffix(".csv"))
     print(f"wrote {out.with_suffix('.nc')} and {out.with_suffix('.csv')} "
           f"({frf.attrs['model']}: {frf.frequency_hz.size} frequencies, {frf.distance_m.size} distances; "

@@ -59,7 +59,7 @@ def test_shipped_turin_dataset_matches_the_site_file():
     default = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     assert shipped.attrs["site_hash"] == sm.request_key(default), (
         "results/turin/soil_frf.nc is stale: python scripts/soil_frf.py --site sites/turin.toml "
-        "--out results/turin/soil_frf.nc")
+        "--out results/turin/soil_frf.nc --single-precision")
     # The whole pad window (39 m between the outer pads) and 1-300 Hz.
     assert shipped.max_distance_m >= 39.0
     assert shipped.frequency_hz[0] == 1.0 and shipped.frequency_hz[-1] == 300.0
