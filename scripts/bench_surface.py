@@ -72,16 +72,11 @@ def validate(profile: list[tuple[float | None, float, float, float, float]], lab
     ``profile``: ``(thickness_m or None, Vs m/s, nu, rho kg/m^3, xi)`` from the surface down.
     """
     depth = SOURCE_DEPTH_M
-    layers, interfaces, top = [], [], depth
-    for i, (thickness, vs, nu, rho, xi) in enumerate(profile):
-        layers.append(Material(f"layer {i}", vs, nu, rho, xi))
-        if thickness is not None:
-            top -= thickness
-            interfaces.append(top)
     receivers = [Receiver(f"surface_{x:g}m", x, depth) for x in SURFACE_OFFSETS_M]
     receivers += [Receiver(f"buried_{x:g}m_{d:g}m", x, depth - d) for x, d in BURIED]
-    model = SectionModel.half_space(tuple(layers), depth_m=depth, interfaces_y_m=tuple(interfaces),
-                                    receivers=tuple(receivers))
+    model = SectionModel.half_space([(t, Material(f"layer {i}", vs, nu, rho, xi))
+                                     for i, (t, vs, nu, rho, xi) in enumerate(profile)],
+                                    depth_m=depth, receivers=tuple(receivers))
     settings = Fem25dSettings(band_upper_edges_hz=tuple(frequencies_hz), max_distance_m=50.0, distance_step_m=1.0)
     start = time.perf_counter()
     fe = compute_section_frf(model, frequencies_hz, settings=settings, progress=False)
@@ -170,7 +165,7 @@ def limits(out: Path) -> None:
         print(f"  axis depth {depth:4g} m: " + ", ".join(f"{f:g} Hz {100 * d:.2f} %" for f, d in zip(frequencies, diff)))
     print("(b) surface FRFs (half-space, load 5 m deep, receivers 0-20 m) with the margin and the PML doubled:")
     receivers = tuple(Receiver(f"s{x:g}", x, SOURCE_DEPTH_M) for x in (0.0, 5.0, 10.0, 20.0))
-    base = SectionModel.half_space((material,), depth_m=SOURCE_DEPTH_M, receivers=receivers)
+    base = SectionModel.half_space([(None, material)], depth_m=SOURCE_DEPTH_M, receivers=receivers)
     runs = []
     for margin, pml in ((2.0, 4.0), (4.0, 8.0)):
         st = dataclasses.replace(settings, study_margin_m=margin, pml_thickness_m=pml, pml_elements=int(2 * pml))

@@ -141,7 +141,7 @@ def test_half_space_section_has_a_free_top_and_reaches_the_receivers():
     pml = section_pml(g, 10.0)
     sx, sy = pml.stretch(np.array([1.0, 1.0]), np.array([15.0, g.bottom_y_m - 1.0]))
     assert sy[0] == 1 and sy[1] != 1  # no stretch under the surface, stretched below the bottom
-    small = SectionModel.half_space((Material("s", 400.0, 0.3, 2000.0, 0.02),), depth_m=3.0,
+    small = SectionModel.half_space([(None, Material("s", 400.0, 0.3, 2000.0, 0.02))], depth_m=3.0,
                                     receivers=(Receiver("r", 4.0, 3.0),))
     section = build_section(section_geometry(small, settings), uniform_size(0.5))
     p = section.skfem.p
@@ -153,13 +153,8 @@ def test_half_space_section_has_a_free_top_and_reaches_the_receivers():
 
 def _compare(profile, depth_m, receivers, frequency_hz):
     """2.5D against `coupling.halfspace` on a small case: the dB error at every receiver and distance."""
-    layers, interfaces, top = [], [], depth_m
-    for i, (thickness, vs, nu, rho, xi) in enumerate(profile):
-        layers.append(Material(f"layer {i}", vs, nu, rho, xi))
-        if thickness is not None:
-            top -= thickness
-            interfaces.append(top)
-    model = SectionModel.half_space(tuple(layers), depth_m=depth_m, interfaces_y_m=tuple(interfaces),
+    model = SectionModel.half_space([(t, Material(f"layer {i}", *constants)) for i, (t, *constants) in enumerate(profile)],
+                                    depth_m=depth_m,
                                     receivers=tuple(Receiver(f"r{i}", x, depth_m - d) for i, (x, d) in enumerate(receivers)))
     settings = Fem25dSettings(band_upper_edges_hz=(frequency_hz,), max_distance_m=10.0, distance_step_m=1.0)
     fe = compute_section_frf(model, [frequency_hz], settings=settings, progress=False)

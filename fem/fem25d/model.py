@@ -231,12 +231,21 @@ class SectionModel:
                    footprint_width_m=footprint_width_m, receivers=receivers)
 
     @classmethod
-    def half_space(cls, layers: tuple[Material, ...], *, depth_m: float, interfaces_y_m: tuple[float, ...] = (),
-                   study_margin_m: float = 2.0, footprint_length_m: float = 0.20, footprint_width_m: float = 0.30,
-                   receivers: tuple[Receiver, ...] = ()) -> SectionModel:
-        """A layered half-space without a tunnel (the no-tunnel validation): the load at the origin,
-        ``depth_m`` below the free surface; ``interfaces_y_m`` as heights above the load."""
-        return cls(layers=tuple(layers), interfaces_y_m=tuple(interfaces_y_m), study_margin_m=study_margin_m,
+    def half_space(cls, profile, *, depth_m: float, study_margin_m: float = 2.0, footprint_length_m: float = 0.20,
+                   footprint_width_m: float = 0.30, receivers: tuple[Receiver, ...] = ()) -> SectionModel:
+        """A layered half-space without a tunnel (the no-tunnel validation), the load at the origin
+        ``depth_m`` below the free surface.
+
+        ``profile``: ``(thickness_m, Material)`` pairs from the surface down, the last with
+        ``thickness_m=None`` (the half-space below), as in the site file's ``thickness_m``.
+        """
+        layers, interfaces, top = [], [], depth_m
+        for thickness, material in profile:
+            layers.append(material)
+            if thickness is not None:
+                top -= thickness
+                interfaces.append(top)
+        return cls(layers=tuple(layers), interfaces_y_m=tuple(interfaces), study_margin_m=study_margin_m,
                    footprint_length_m=footprint_length_m, footprint_width_m=footprint_width_m,
                    receivers=receivers, surface_y_m=depth_m)
 
