@@ -166,6 +166,7 @@ def check_site(site: dict, *, base_dir: str | Path = ".", fem: bool = False,
             problems += _section_problems(site)
         else:
             problems += _surface_cuts_3d(domain)
+            problems += _interfaces_cutting_the_tunnel(domain)
             if receivers is not None:
                 problems += _receivers_outside(receivers, domain)
     if coupling is not None:
@@ -243,6 +244,27 @@ def _section_problems(site: dict) -> list[str]:
     except (ValueError, TypeError) as error:
         return [str(error)]
     return []
+
+
+#: Clearance between a layer interface and the lining the 3D mesher needs, m: closer, the lining's
+#: transfinite blocks and the layer's surface meet in slivers.
+_INTERFACE_CLEARANCE_M = 0.05
+
+
+def _interfaces_cutting_the_tunnel(domain) -> list[str]:
+    """Issue 18: the 3D quarter model's lining is built of transfinite blocks that one soil layer
+    surrounds, so a horizontal layer interface through (or grazing) the lining cannot be meshed;
+    refuse it here, with the fixes, rather than let the mesher fail. The 2.5D section mesh splits
+    the lining and the soil along the interface and takes it."""
+    outer = domain.tunnel.outer_radius_m
+    out = []
+    for i, y in enumerate(domain.soil.interfaces_y_m):
+        if abs(y) < outer + _INTERFACE_CLEARANCE_M:
+            out.append(f"soil.layers[{i}].bottom_y_m = {y:g} m: this layer interface cuts the tunnel (lining outer "
+                       f"radius {outer:g} m, the interface must clear it by {_INTERFACE_CLEARANCE_M:g} m: |y| >= "
+                       f"{outer + _INTERFACE_CLEARANCE_M:g} m), which the 3D model cannot mesh; move the interface "
+                       "above or below the tunnel, or set [fem] model = \"fem2.5d\", whose section mesh takes it")
+    return out
 
 
 def _band_estimates(domain, settings, fem_settings, limit: float) -> list[BandEstimate]:

@@ -255,10 +255,15 @@ def main(argv=None) -> int:
         os.environ[variable] = str(args.threads)
 
     import time
-    import tomllib
 
-    with open(args.site, "rb") as handle:
-        site = tomllib.load(handle)
+    from coupling.site import load_site_or_exit
+    from fem.site_check import check_site
+
+    site = load_site_or_exit(args.site, "fem25d_frf.py")
+    try:  # the site check of every script: nu = 0.5 or a receiver in the bore never reach the solver
+        check_site(site, base_dir=args.site.parent, source=str(args.site))
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
     if args.out is None:
         args.out = Path("results") / str(site.get("name", args.site.stem)) / ("stokes25d" if args.stokes else "fem25d")
     frequency = _frequencies(args, site)
@@ -279,15 +284,18 @@ def main(argv=None) -> int:
         settings_kw["band_upper_edges_hz"] = edges + (float(frequency.max()),)
 
     start = time.perf_counter()
-    if args.workers == 0 and args.scheduler is None:
-        _run(args, site, frequency, settings_kw, client=None)
-        workers = {}
-    else:
-        from coupling.distributed import dask_client
+    try:  # a sweep refused by its memory guard, or bad settings: one line, no traceback
+        if args.workers == 0 and args.scheduler is None:
+            _run(args, site, frequency, settings_kw, client=None)
+            workers = {}
+        else:
+            from coupling.distributed import dask_client
 
-        with dask_client(args.scheduler, workers=args.workers) as client:
-            _run(args, site, frequency, settings_kw, client)
-            workers = client.run(_peak_rss_mib)
+            with dask_client(args.scheduler, workers=args.workers) as client:
+                _run(args, site, frequency, settings_kw, client)
+                workers = client.run(_peak_rss_mib)
+    except (ValueError, TypeError) as error:
+        raise SystemExit(f"fem25d_frf.py: {error}") from None
     wall = time.perf_counter() - start
     memory = f"peak memory {_peak_rss_mib():.0f} MiB"
     if workers:
