@@ -26,6 +26,8 @@ from collections.abc import Iterator
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from coupling.site import expand_receivers
+
 from .settings import FemSettings
 from .sweep import DEFAULT_CACHE_DIR
 from .sweep import compute_soil_frf as compute_3d
@@ -46,7 +48,8 @@ def soil_model(site: dict) -> str:
     return FemSettings.from_site(site).model
 
 
-def _settings_25d(fem: FemSettings):
+def settings_25d(fem: FemSettings):
+    """The 2.5D settings of a site's run (what the dataset and its hash are computed with)."""
     from .fem25d import Fem25dSettings
 
     # One worker process per core, at most two: the bands are independent (measured identical
@@ -56,13 +59,13 @@ def _settings_25d(fem: FemSettings):
 
 def _request_key_25d(site: dict, fem: FemSettings) -> str:
     rail = site.get("rail", {})
-    settings = asdict(_settings_25d(fem))
+    settings = asdict(settings_25d(fem))
     settings.pop("workers")  # results do not depend on it
     content = {
         "version": MODEL_VERSION_25D,
         **{name: site.get(name, {}) for name in ("tunnel", "soil")},
         "frequency_hz": fem.frequencies_hz().tolist(),
-        "receivers": [{k: r.get(k) for k in ("name", "x_m", "y_m")} for r in site.get("receivers", [])],
+        "receivers": list(expand_receivers(site)),
         "footprint": {k: rail.get(k) for k in ("pad_footprint_length_m", "pad_footprint_width_m")},
         "settings": settings,
     }
@@ -192,7 +195,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
 
     key = _request_key_25d(site, fem)
     if cache_dir is None:
-        frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
+        frf = compute_25d(site, fem.frequencies_hz(), settings=settings_25d(fem), client=client,
                           progress=progress, memory_limit_bytes=limit)
         return replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
     entry = Path(cache_dir) / key / "frf.nc"
@@ -203,7 +206,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
         cached = read_cache_entry(entry, key, fem.frequencies_hz())  # computed while we waited?
         if cached is not None:
             return cached
-        frf = compute_25d(site, fem.frequencies_hz(), settings=_settings_25d(fem), client=client,
+        frf = compute_25d(site, fem.frequencies_hz(), settings=settings_25d(fem), client=client,
                           progress=progress, checkpoint_dir=entry.parent / "bands", memory_limit_bytes=limit)
         frf = replace(frf, attrs={**frf.attrs, "site_hash": key, "method": MODEL_VERSION_25D})
         frf.to_netcdf(entry)

@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from coupling.site import expand_receivers
+
 from .materials import as_elastic_material
 from .parallel import DEFAULT_CHUNK_FREQUENCIES, BandJob, load_frequency, plan_chunks, run_chunks, save_frequency
 from .settings import FemSettings
@@ -53,7 +55,7 @@ def request_key(site: dict) -> str:
     content = {
         "version": MODEL_VERSION,
         **{name: site.get(name, {}) for name in ("tunnel", "soil", "model", "mesh", "fem")},
-        "receivers": [{k: r.get(k) for k in ("name", "x_m", "y_m")} for r in site.get("receivers", [])],
+        "receivers": list(expand_receivers(site)),
         "footprint": {k: rail.get(k) for k in ("pad_footprint_length_m", "pad_footprint_width_m")},
     }
     return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -101,7 +103,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
         chunk_frequencies = DEFAULT_CHUNK_FREQUENCIES[settings.sweep]
     domain = mesh_pkg.TunnelDomain.from_site(site)
     mesh_settings = mesh_pkg.MeshSettings.from_site(site)
-    receivers = mesh_pkg.receivers_from_site(site)
+    receivers = mesh_pkg.receivers_from_site({"receivers": list(expand_receivers(site))})  # every form as points
     key = request_key(site)
     bands = settings.bands()
     if frequencies_hz is not None:
@@ -150,7 +152,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                       reduced_tolerance=settings.reduced_tolerance)
         missing = sum(float(f) not in results for chunk in todo for f in chunk)
         bar = tqdm(total=missing, desc=f"band <= {edge:g} Hz", unit="freq", disable=not progress)
-        factorizations = 0
+        factorizations, workers = 0, set()
         timing = timings[f"{edge:g} Hz"] = {"build_s": [], "solve_s": 0.0, "cpu_s": 0.0, "wall_s": 0.0,
                                          "chunks": len(todo), "dofs": 0, "expansion_hz": [],
                                          "largest_residual": 0.0}
@@ -163,6 +165,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
             provenance["solver"].add(result["solver"])
             factorizations += result["factorizations"]
             timing["dofs"] = result["dofs"]
+            if result["worker"] is not None:
+                workers.add(result["worker"])
             for name in ("solve_s", "cpu_s", "wall_s"):
                 timing[name] += result[name]
             if result["build_s"] > 0:  # this task built the band's model on its worker
@@ -171,6 +175,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                 timing["expansion_hz"] += result["reduced"]["expansion_hz"]
                 timing["largest_residual"] = max(timing["largest_residual"], result["reduced"]["largest_residual"])
         bar.close()
+        if workers:  # the Dask workers that solved the band, one string (the report sums lists)
+            timing["workers"] = ", ".join(sorted(workers))
         provenance["mesh"].append(f"{edge:g} Hz: {tm.skfem.nelements} tets, {timing['dofs']} dofs, "
                                   f"{factorizations} factorisations for {sum(c.size for c in todo)} frequencies "
                                   f"in {len(todo)} chunks, {settings.sweep} sweep")

@@ -39,15 +39,16 @@ from mesh.section import SectionGeometry, build_section
 
 from .model import Material, SectionModel
 from .operators import assemble_operators
-from .pml import PerfectlyMatchedLayer
+from .pml import PerfectlyMatchedLayer, stretch_length_for_reflection
 from .reduced import ReducedBasis
 from .settings import Fem25dSettings
 from .._threads import limited_threads
 from .cost import check_sweep_memory, estimate_sweep
 from .solvers import make_solver
-from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
+from .wavenumbers import refine_for_transform, sinc, wavenumber_grid
 
-__all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function"]
+__all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function",
+           "check_receivers", "section_pml"]
 
 logger = logging.getLogger(__name__)
 
@@ -64,8 +65,9 @@ class SectionFRF:
         Footprint-averaged vertical receptance at the loaded footprint's line.
     receiver_m_per_n : (nf, nr, nd) complex ndarray
     stats : dict
-        ``bands`` (unknowns, elements, seconds per band), ``wavenumbers`` (samples per
-        frequency), ``solves`` (factorisations per frequency).
+        ``bands`` (unknowns, elements, seconds per band, and per frequency the wavenumber error
+        control's ``refinement_rounds`` and ``transform_error_ratio``), ``wavenumbers`` (samples
+        per frequency), ``solves`` (factorisations per frequency).
     """
 
     frequency_hz: np.ndarray
@@ -76,18 +78,54 @@ class SectionFRF:
 
 
 def section_geometry(model: SectionModel, settings: Fem25dSettings) -> SectionGeometry:
-    """The half cross-section to mesh for a model (inner region = lining + margin)."""
+    """The half cross-section to mesh for a model.
+
+    Full space (the paper's case): the inner region is the lining plus the soil margin on every
+    side, the PML all round. Half-space (``model.surface_y_m`` set): the top edge is the free ground
+    surface, and the inner region reaches the margin beyond the lining *and* beyond the farthest and
+    the deepest receiver, so that a surface line out to 50 m lies inside the unstretched soil.
+    """
     margin = model.study_margin_m if settings.study_margin_m is None else settings.study_margin_m
     radius = (model.inner_radius_m + model.lining_thickness_m) if model.has_tunnel else 0.0
     extent = radius + margin
-    low, high = -extent - settings.pml_thickness_m, extent + settings.pml_thickness_m
+    if model.surface_y_m is None:
+        half_width, bottom, top = extent, -extent, extent
+        low, high = -extent - settings.pml_thickness_m, extent + settings.pml_thickness_m
+    else:
+        half_width = max([extent] + [abs(r.x_m) + margin for r in model.receivers])
+        bottom = min([-extent] + [r.y_m - margin for r in model.receivers])
+        top = model.surface_y_m
+        low, high = bottom - settings.pml_thickness_m, top
     interfaces = tuple(y for y in model.interfaces_y_m if low < y < high)
     return SectionGeometry(
-        half_width_m=extent, bottom_y_m=-extent, top_y_m=extent, pml_thickness_m=settings.pml_thickness_m,
+        half_width_m=half_width, bottom_y_m=bottom, top_y_m=top, pml_thickness_m=settings.pml_thickness_m,
         inner_radius_m=model.inner_radius_m if model.has_tunnel else None,
         lining_thickness_m=model.lining_thickness_m if model.has_tunnel else 0.0,
         interfaces_y_m=interfaces, footprint_half_width_m=0.5 * model.footprint_width_m,
+        free_surface=model.surface_y_m is not None,
     )
+
+
+def section_pml(geometry: SectionGeometry, stretch_length_m: float) -> PerfectlyMatchedLayer:
+    """The PML of a section: right and bottom, and on top only without a free surface."""
+    top = math.inf if geometry.free_surface else geometry.top_y_m
+    return PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, top, geometry.pml_thickness_m,
+                                 stretch_length_m)
+
+
+def check_receivers(model: SectionModel, settings: Fem25dSettings) -> None:
+    """Refuse receivers outside the unstretched region of the section (in the PML the response is
+    damped on purpose). A half-space section grows to its receivers, so only a full space can
+    refuse one here; the model itself refuses points above the surface or in the bore."""
+    geometry = section_geometry(model, settings)
+    for r in model.receivers:
+        if not (abs(r.x_m) <= geometry.half_width_m and geometry.bottom_y_m <= r.y_m <= geometry.top_y_m):
+            raise ValueError(
+                f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies outside the unstretched region "
+                f"|x| <= {geometry.half_width_m} m, {geometry.bottom_y_m} <= y <= {geometry.top_y_m} m of the "
+                "full-space section; raise study_margin_m, or give the site a ground surface "
+                "([tunnel] axis_depth_m), whose section reaches every receiver"
+            )
 
 
 def _layer_at(model: SectionModel, y: float) -> int:
@@ -125,7 +163,8 @@ def element_size_function(model: SectionModel, settings: Fem25dSettings, frequen
 
     def size(x: float, y: float) -> float:
         h = h_load + settings.grading * math.hypot(x - load_x, y - load_y)
-        depth = max(x - geometry.half_width_m, y - geometry.top_y_m, geometry.bottom_y_m - y)
+        depth = max(x - geometry.half_width_m, geometry.bottom_y_m - y,
+                    -math.inf if geometry.free_surface else y - geometry.top_y_m)
         if depth > -h_pml:
             h = min(h, h_pml)
         if model.has_tunnel:
@@ -145,7 +184,7 @@ def _materials(model: SectionModel, geometry: SectionGeometry) -> tuple:
     layers = []
     bounds = [math.inf] + kept + [-math.inf]
     for top, bottom in zip(bounds, bounds[1:]):
-        middle = (min(top, geometry.top_y_m + geometry.pml_thickness_m) + max(bottom, geometry.bottom_y_m - geometry.pml_thickness_m)) / 2
+        middle = (min(top, geometry.y_max_m) + max(bottom, geometry.bottom_y_m - geometry.pml_thickness_m)) / 2
         layers.append(model.layers[_layer_at(model, middle)])
     return ((model.lining or model.layers[0]), *layers)
 
@@ -204,14 +243,7 @@ def compute_section_frf(
     if not np.all(np.isfinite(frequency)) or frequency.min() <= 0 or np.any(np.diff(frequency) <= 0):
         raise ValueError(f"frequency_hz must be finite, > 0 Hz and strictly increasing, got {frequency}")
     distance = settings.distance_m
-    geometry = section_geometry(model, settings)
-    for r in model.receivers:
-        if not (abs(r.x_m) <= geometry.half_width_m and geometry.bottom_y_m <= r.y_m <= geometry.top_y_m):
-            raise ValueError(
-                f"receiver {r.name!r} at ({r.x_m}, {r.y_m}) m lies outside the unstretched region "
-                f"|x| <= {geometry.half_width_m} m, {geometry.bottom_y_m} <= y <= {geometry.top_y_m} m; "
-                "raise study_margin_m"
-            )
+    check_receivers(model, settings)
     invert = np.zeros((frequency.size, distance.size), dtype=complex)
     receivers = np.zeros((frequency.size, len(model.receivers), distance.size), dtype=complex)
     stats = {"bands": [], "wavenumbers": np.zeros(frequency.size, dtype=int),
@@ -362,6 +394,31 @@ def _direct_sweep(operators, solver, k: np.ndarray, omega: float):
     return a, r, k.size
 
 
+def band_pml(model: SectionModel, settings: Fem25dSettings, geometry: SectionGeometry,
+             lower_hz: float) -> PerfectlyMatchedLayer:
+    """The PML of a band whose lowest frequency is ``lower_hz``.
+
+    Its stretch length: ``settings.pml_stretch_wavelengths`` P wavelengths of the fastest soil at
+    ``lower_hz`` if set; else the weakest stretch whose estimated reflection ``exp(-2 q ell)`` of
+    the least absorbed wave that shapes the FRF meets ``settings.pml_reflection_tolerance``
+    (:func:`~fem.fem25d.pml.stretch_length_for_reflection`). That wave travels nearly along the
+    axis, ``k`` close to the slowest soil's ``k_S``, where its in-section wavenumber ``q`` is
+    smallest: at least ``sqrt(2 xi) k_S`` through the damping, and structure in ``k`` finer than
+    ``1 / max_distance_m`` does not show at the dataset's distances (``|q| >= sqrt(2 k_S / d_max)``
+    there); at low frequency, where ``k_S d_max`` is small, every wave that matters has
+    ``|q| ~ k_S``. So ``q = k_S min(1, max(sqrt(2 xi), sqrt(2 / (k_S d_max))))``.
+    """
+    fastest = max(m.p_wave_speed_m_s for m in model.layers)
+    if settings.pml_stretch_wavelengths is not None:
+        stretch = settings.pml_stretch_wavelengths * fastest / lower_hz
+    else:
+        k_s = 2 * math.pi * lower_hz / min(m.shear_wave_speed_m_s for m in model.layers)
+        xi = max(min(m.damping_ratio for m in model.layers), 0.005)
+        q = k_s * min(1.0, max(math.sqrt(2 * xi), math.sqrt(2 / (k_s * settings.max_distance_m))))
+        stretch = stretch_length_for_reflection(settings.pml_reflection_tolerance, q)
+    return section_pml(geometry, stretch)  # no PML above a free surface
+
+
 def _solve_band(model: SectionModel, settings: Fem25dSettings, lower: float, upper: float,
                 frequency: np.ndarray, tick=None):
     """One band: mesh, PML, operators, analysis, then every frequency of the band.
@@ -388,8 +445,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     distance = settings.distance_m
 
     section = build_section(geometry, element_size_function(model, settings, upper))
-    pml = PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
-                                geometry.pml_thickness_m, settings.pml_stretch_wavelengths * max(soil_p) / lower)
+    pml = band_pml(model, settings, geometry, lower)
     operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
     solver = make_solver(operators.pattern, settings.solver)
     basis = (ReducedBasis(operators, solver, max_size=settings.reduced_max_size)
@@ -399,29 +455,42 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     receivers = np.zeros((frequency.size, len(model.receivers), distance.size), dtype=complex)
     wavenumbers = np.zeros(frequency.size, dtype=int)
     solves = np.zeros(frequency.size, dtype=int)
+    refinement = []  # (bisection rounds, estimated transform error / tolerance) per frequency
     try:
         for i, f in enumerate(frequency):
             omega = 2 * math.pi * f
-            k = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
-                                footprint_length_m=length, receiver_distance_m=receiver_distance,
-                                sampling=settings.sampling)
-            if basis is not None:
-                before = basis.n_solves
-                a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
-                solves[i] = basis.n_solves - before
-            else:
-                a, r, solves[i] = _direct_sweep(operators, solver, k, omega)
-            load = sinc(0.5 * k * length)
-            weights = cosine_transform_weights(k, distance)
-            invert[i] = weights @ (load**2 * a)
-            receivers[i] = (weights @ (load * r).T).T
+            initial = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
+                                      footprint_length_m=length, receiver_distance_m=receiver_distance,
+                                      sampling=settings.sampling)
+            before = basis.n_solves if basis is not None else 0
+            direct = [0]
+
+            def integrands(k, omega=omega):
+                """Rows: ``sinc^2 a(k)`` (invert) and ``sinc r(k)`` per receiver, at wavenumbers ``k``."""
+                if basis is not None:
+                    a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
+                else:
+                    a, r, n = _direct_sweep(operators, solver, k, omega)
+                    direct[0] += n
+                load = sinc(0.5 * k * length)
+                return np.vstack([load**2 * a, load * r])
+
+            s = settings.sampling
+            k, _, transformed, report = refine_for_transform(  # transformed: (nd, 1 + n_receivers)
+                initial, integrands, distance, tolerance=s.transform_tolerance, floor=s.transform_floor,
+                max_rounds=s.max_refinements)
+            solves[i] = basis.n_solves - before if basis is not None else direct[0]
+            invert[i] = transformed[:, 0]
+            receivers[i] = transformed[:, 1:].T
             wavenumbers[i] = k.size
+            refinement.append((report.rounds, report.error_ratio))
             if tick is not None:
                 tick(1)
     finally:
         solver.release()
     stats = {"lower_hz": lower, "upper_hz": upper, "n_dofs": operators.n_dofs, "n_elements": section.n_elements,
-             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name}
+             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name,
+             "refinement_rounds": [r for r, _ in refinement], "transform_error_ratio": [e for _, e in refinement]}
     logger.info("band %.0f-%.0f Hz: %d unknowns, %.1f s", lower, upper, operators.n_dofs, stats["seconds"])
     return invert, receivers, wavenumbers, solves, stats
 
@@ -477,6 +546,12 @@ def to_soil_frf(result: SectionFRF, model: SectionModel, settings: Fem25dSetting
         "timings": json.dumps({f"{b['lower_hz']:g}-{b['upper_hz']:g} Hz": {
             "dofs": b["n_dofs"], "setup_s": round(b["setup_s"], 3), "seconds": round(b["seconds"], 3)} for b in bands}),
     }
+    if model.surface_y_m is not None:  # the section's drawing for the surface figures (coupling.prediction)
+        attrs["surface_y_m"] = repr(float(model.surface_y_m))
+        attrs["interfaces_y_m"] = " ".join(repr(float(y)) for y in model.interfaces_y_m)
+        if model.has_tunnel:
+            attrs["tunnel_inner_radius_m"] = repr(float(model.inner_radius_m))
+            attrs["lining_thickness_m"] = repr(float(model.lining_thickness_m))
     return SoilFRF(
         frequency_hz=result.frequency_hz,
         distance_m=result.distance_m,
