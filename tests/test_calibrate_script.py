@@ -30,8 +30,9 @@ A_TRUE = 4.0e-6
 def _site(folder: Path, *, sncf_a: float = 1.0e-6, seed: int = 1) -> Path:
     text = (REPO / "sites" / "turin.toml").read_text()
     text = text.replace("sample_rate_hz = 1024.0", "sample_rate_hz = 256.0")
-    text = text.replace("sncf_a = 1.0e-6 ", f"sncf_a = {sncf_a!r} ")
-    text = text.replace("seed = 1 ", f"seed = {seed} ")
+    for old, new in (("sncf_a = 1.0e-6 ", f"sncf_a = {sncf_a!r} "), ("\nseed = 1", f"\nseed = {seed}")):
+        assert old in text, old
+        text = text.replace(old, new)
     path = folder / "small.toml"
     folder.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
@@ -67,6 +68,7 @@ def test_calibrate_writes_a_site_that_predicts_with_the_fit(synthetic_record, tm
     out = tmp_path / "cal"
     assert calibrate_script.main(["--site", str(site), "--measured", str(synthetic_record),
                                   "--passages", "40", "--bands", "6.3,80", "--out", str(out),
+                                  "--receiver", "invert_sensor",
                                   *SOIL]) == 0
     for name in ("calibration.csv", "calibration.png", "ensemble_band_levels.csv",
                  "ensemble_statistics.csv", "report.md", "small_calibrated.toml", "SHA256SUMS"):
@@ -97,6 +99,7 @@ def test_spectrum_fit_writes_a_table_site(synthetic_record, tmp_path):
     out = tmp_path / "cal"
     assert calibrate_script.main(["--site", str(site), "--measured", str(synthetic_record),
                                   "--passages", "20", "--fit", "spectrum", "--out", str(out),
+                                  "--receiver", "invert_sensor",
                                   "--no-figures", *SOIL]) == 0
     written = tomllib.loads((out / "small_calibrated.toml").read_text())
     assert written["roughness"] == {"model": "table", "table_file": "roughness_calibrated.csv"}
@@ -123,20 +126,22 @@ def test_predict_site_passages_and_uncertainty_options(tmp_path, capsys):
     out = tmp_path / "out"
     common = ["--site", str(site), "--out", str(out), "--duration-s", "6", "--no-figures", *SOIL]
     assert predict_site.main([*common, "--passages", "12"]) == 0
-    rows = np.loadtxt(out / "ensemble" / "ensemble_passages.csv", delimiter=",", skiprows=1)
+    folder = out / "ensemble" / "invert_sensor"  # one folder per receiver (building, invert)
+    assert (out / "ensemble" / "building" / "ensemble_passages.csv").exists()
+    rows = np.loadtxt(folder / "ensemble_passages.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(rows[:, 0], np.arange(1, 13))  # seeds seed .. seed + N - 1
-    header = (out / "ensemble" / "ensemble_passages.csv").read_text().splitlines()[0].split(",")
+    header = (folder / "ensemble_passages.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["seed", "ppv_mm_s", "rms_mm_s", "max_rms_slow_mm_s", "max_rms_fast_mm_s"]
     assert "uni9614_a_w_max_mm_s2" in header and "kb_fmax_mm_s" in header  # the assessment's
     # passage 0 is the single prediction: its metrics and its assessment (files at 6 digits)
     with (out / "metrics.csv").open(newline="") as stream:
-        single = next(csv.DictReader(stream))
+        single = next(r for r in csv.DictReader(stream) if r["record"] == "invert_sensor")
     assert rows[0, 1] == pytest.approx(float(single["ppv_mm_s"]), rel=1e-5)
     with (out / "assessment_invert_sensor.csv").open(newline="") as stream:
         assessed = {r["metric"]: float(r["value"]) for r in csv.DictReader(stream)}
     for name in ("uni9614_a_w_max_mm_s2", "kb_fmax_mm_s", "wb_vdv_passage_m_s1_75"):
         assert rows[0, header.index(name)] == pytest.approx(assessed[name], rel=1e-5), name
-    assert "ensemble_statistics.csv" in (out / "ensemble" / "SHA256SUMS").read_text()
+    assert "ensemble_statistics.csv" in (folder / "SHA256SUMS").read_text()
     study = tmp_path / "study.toml"
     study.write_text('samples = 5\nseed = 3\n[[parameters]]\nkey = "roughness.sncf_a"\n'
                      'distribution = "lognormal"\nmedian = 1e-6\nlog_std = 0.3\n')
