@@ -33,7 +33,9 @@ def test_help_explains():
 
 
 def test_analytic_soil_run(tmp_path):
-    done = _run("--out", tmp_path, "--soil", "stokes", "--frequency-min-hz", 20, "--frequency-max-hz", 60,
+    # the full space (Vs 400 m/s, one receiver): the Stokes soil's own distance grid below
+    done = _run("--site", REPO / "sites" / "turin_fullspace.toml", "--out", tmp_path, "--soil", "stokes",
+                "--frequency-min-hz", 20, "--frequency-max-hz", 60,
                 "--frequency-step-hz", 20, "--no-figures", "--quiet")
     assert done.returncode == 0, done.stderr
     header, rows = _read(tmp_path / "forces.csv")
@@ -106,7 +108,9 @@ def test_site_file_parses_into_the_coupling_dataclasses():
     assert site.train.cars == 2 and site.train.vehicle.car_body_mass_kg == 15600.0
     assert site.pads.pad_count == 40 and site.rail.second_moment_m4 == 2.035e-5
     assert site.prediction.response_sum == "incoherent"
-    assert [r.name for r in site.receivers] == ["invert_sensor"]
+    names = [r.name for r in site.receivers]  # the building first, the paper's sensor, the surface line
+    assert names[:2] == ["building", "invert_sensor"] and names[2:] == \
+        [f"surface_{0.0 + 2.5 * i:g}m" for i in range(9)]
     with pytest.raises(ValueError, match=r"\[prediction\] response_sum must be one of"):
         CouplingSite.from_site({"prediction": {"response_sum": "both"}})
     with pytest.raises(ValueError, match=r"\[operation\] has unknown key\(s\) \['speed_kmh'\]"):
