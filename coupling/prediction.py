@@ -39,7 +39,7 @@ from .measured import VelocityRecord, comparison_range_hz, record_plausibility
 from .psd import force_psd, velocity_psd
 from .rail import Pads, Rail
 from .roughness import Roughness
-from .site import CouplingSite, Operation, defaulted_sections
+from .site import CouplingSite, Operation, defaulted_sections, load_site
 from .site import Prediction as PredictionSettings
 from .soil_frf import SoilFRF
 from .vehicle import Train, Vehicle
@@ -107,6 +107,14 @@ class PredictionResult:
     def soil(self) -> SoilFRF:
         return self.coupled.soil
 
+    def to_dataset(self):
+        """Everything as one xarray Dataset (`prediction_dataset`; ``prediction.nc`` on disk)."""
+        return prediction_dataset(self)
+
+    def metrics_frame(self):
+        """The scalar metrics per receiver as a pandas DataFrame (`metrics_frame`; ``metrics.csv``)."""
+        return metrics_frame(self)
+
 
 def optional_site_keys() -> tuple[str, ...]:
     """Dotted keys valid in a site although a file may omit them (dataclass defaults)."""
@@ -170,6 +178,42 @@ def _receptance(soil: SoilFRF, receiver: str) -> Callable:
     return functools.partial(soil.receiver_at, receiver)
 
 
+def passage_table(coupled: CoupledResult, settings, receiver: str, *, progress: bool = False
+                  ) -> tuple[np.ndarray, timehistory.ResponseSpectra]:
+    """Sample times of the passage and the response spectra over the offsets it crosses.
+
+    What every roughness realisation of a passage shares (`passage_at` synthesises one,
+    `coupling.ensemble` many).
+
+    Parameters
+    ----------
+    coupled : CoupledResult
+        Forces per metre of roughness, solved with a soil dataset.
+    settings : timehistory.PassageSettings
+    receiver : str
+        A receiver of the soil dataset, or ``"invert"``.
+    progress : bool, default: False
+
+    Returns
+    -------
+    time_s : ndarray
+    spectra : timehistory.ResponseSpectra
+    """
+    if coupled.soil is None:
+        raise ValueError("a passage needs a soil dataset; this result was solved on a rigid base")
+    soil = coupled.soil
+    t, x = timehistory.passage_window(coupled.pad_position_m, soil.max_distance_m, settings)
+    step = settings.position_step_m
+    lo = np.floor(x.min() / step) * step
+    count = int(np.ceil((x.max() - lo) / step)) + 1
+    offsets = lo + step * np.arange(count + 1)
+    spectra = timehistory.pad_response_spectra(
+        coupled.frequency_hz, coupled.pad_position_m, coupled.pad_force_n_per_m,
+        _receptance(soil, receiver), offsets, response_sum=settings.response_sum,
+        progress=progress)
+    return t, spectra
+
+
 def passage_at(coupled: CoupledResult, roughness_psd: Callable, settings, receiver: str, *,
                progress: bool = False) -> timehistory.Passage:
     """Synthesise the passage at one receiver from a coupled solution.
@@ -185,30 +229,20 @@ def passage_at(coupled: CoupledResult, roughness_psd: Callable, settings, receiv
         A receiver of the soil dataset, or ``"invert"``.
     progress : bool, default: False
     """
-    if coupled.soil is None:
-        raise ValueError("a passage needs a soil dataset; this result was solved on a rigid base")
-    soil = coupled.soil
-    t, x = timehistory.passage_window(coupled.pad_position_m, soil.max_distance_m, settings)
-    step = settings.position_step_m
-    lo = np.floor(x.min() / step) * step
-    count = int(np.ceil((x.max() - lo) / step)) + 1
-    offsets = lo + step * np.arange(count + 1)
-    spectra = timehistory.pad_response_spectra(
-        coupled.frequency_hz, coupled.pad_position_m, coupled.pad_force_n_per_m,
-        _receptance(soil, receiver), offsets, response_sum=settings.response_sum,
-        progress=progress)
+    t, spectra = passage_table(coupled, settings, receiver, progress=progress)
     return timehistory.synthesise_passage(spectra, roughness_psd, settings, t, progress=progress)
 
 
-def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
+def predict(site: dict | str | os.PathLike, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
             duration_s: float | None = None, position_step_m: float = 0.05,
             progress: bool = True) -> PredictionResult:
     """Run the chain for one site on a soil dataset (no files written).
 
     Parameters
     ----------
-    site : dict
-        Parsed site file.
+    site : dict, str or path-like
+        Parsed site file (`load_site`), or the path of a TOML site file (then `base_dir` is its
+        folder).
     soil : SoilFRF
         Invert and receiver receptances.
     base_dir : str or Path, default: "."
@@ -230,6 +264,9 @@ def predict(site: dict, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
     The receivers are those of ``[[receivers]]`` found in the soil dataset; a site receiver
     missing from it is a warning, and with none the invert line (``"invert"``) is used.
     """
+    if isinstance(site, (str, os.PathLike)):  # a site file: read it, tables relative to it
+        base_dir = Path(site).parent
+        site = load_site(site)
     if not isinstance(soil, SoilFRF):
         raise TypeError(f"soil must be a SoilFRF, got {type(soil).__name__}")
     coupling = CouplingSite.from_site(site, base_dir=base_dir)
@@ -404,7 +441,37 @@ def write_data(prediction: PredictionResult, out_dir, *,
 
 def write_netcdf(path, prediction: PredictionResult, *,
                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None) -> Path:
-    """The prediction as one netCDF4/HDF5 dataset (xarray, h5netcdf engine)."""
+    """The prediction as one netCDF4/HDF5 dataset (xarray, h5netcdf engine): `prediction_dataset`."""
+    ds = prediction_dataset(prediction, measured=measured)
+    path = Path(path)
+    return write_bytes(path, ds.to_netcdf(engine="h5netcdf"))
+
+
+def metrics_frame(prediction: PredictionResult, *,
+                  measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None):
+    """The scalar metrics of every receiver (and of a measured record) as a pandas DataFrame.
+
+    One row per record (``"invert_sensor"``, ..., ``"measured"``), the columns of
+    `metrics.VibrationMetrics.summary` with their units (``ppv_mm_s``, ``max_rms_slow_mm_s``,
+    ...): the content of ``metrics.csv``.
+    """
+    import pandas as pd
+
+    rows = {name: prediction.metrics[name].summary() for name in prediction.receivers}
+    if measured is not None:
+        rows["measured"] = measured[1].summary()
+    frame = pd.DataFrame.from_dict(rows, orient="index")
+    frame.index.name = "record"
+    return frame
+
+
+def prediction_dataset(prediction: PredictionResult, *,
+                       measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None):
+    """The prediction as one xarray Dataset (what ``prediction.nc`` holds).
+
+    Forces and PSDs on ``frequency_hz``, histories on ``time_s`` per ``receiver``, band levels on
+    ``band_nominal_hz``; complex values as real and imaginary parts; units in the names.
+    """
     import xarray as xr
 
     p = prediction
@@ -473,8 +540,7 @@ def write_netcdf(path, prediction: PredictionResult, *,
             ds[f"band_level_{averaging}_db"].attrs.update(
                 reference_m_s=db_ref, averaging=averaging,
                 definition="docs/prediction.md, Band levels of a transient")
-    path = Path(path)
-    return write_bytes(path, ds.to_netcdf(engine="h5netcdf"))
+    return ds
 
 
 def _band_limits(prediction: PredictionResult):
@@ -518,18 +584,23 @@ def write_figures(prediction: PredictionResult, out_dir, *,
     p, f = prediction, prediction.frequency_hz
     receiver = p.receivers[0]
     figs = []
-    wheel = p.coupling.train.vehicle.wheel_receptance(f)
-    figs.append(("Vehicle receptance at the leading wheel (tyre excluded)", plots.plot_frfs(
-        out / "vehicle_frf.png", f, {"H_v11 (leading axle)": wheel[:, 0, 0],
-                                     "H_v12 (same car, other axle)": wheel[:, 0, 1]},
-        title="Vehicle receptance")))
+    # The closed-form models on a fine grid of their own: the solve grid (1 Hz) misses the
+    # 1.08 Hz bounce and 1.43 Hz pitch modes of the car body; 0.2 % steps resolve them.
+    fine = np.geomspace(min(0.5, float(f[0])), float(f[-1]), 2400)
+    wheel = p.coupling.train.vehicle.wheel_receptance(fine)
+    figs.append(("Vehicle receptance at the leading wheel (tyre excluded), on a fine frequency grid "
+                 "of its own (body bounce and pitch near 1.1 and 1.4 Hz, wheel hop near 13 Hz)",
+                 plots.plot_frfs(out / "vehicle_frf.png", fine,
+                                 {"H_v11 (leading axle)": wheel[:, 0, 0],
+                                  "H_v12 (same car, other axle)": wheel[:, 0, 1]},
+                                 title="Vehicle receptance (fine frequency grid)")))
     rail, pads = p.coupling.rail, p.coupling.pads
     figs.append(("Free rail and rail on continuous support, point receptance", plots.plot_frfs(
-        out / "rail_frf.png", f, {
-            "free rail, x = 0": rail.free_receptance(f, 0.0),
-            "free rail, x = 1 m": rail.free_receptance(f, 1.0),
+        out / "rail_frf.png", fine, {
+            "free rail, x = 0": rail.free_receptance(fine, 0.0),
+            "free rail, x = 1 m": rail.free_receptance(fine, 1.0),
             "on continuous pads, x = 0": rail.continuous_support_receptance(
-                f, 0.0, pads.support_per_length_n_m2(f))},
+                fine, 0.0, pads.support_per_length_n_m2(fine))},
         title="Rail receptance")))
     soil = p.soil
     distances = [d for d in (0.0, 1.0, 2.0, 5.0, 10.0, 20.0) if d <= soil.max_distance_m]
@@ -538,17 +609,20 @@ def write_figures(prediction: PredictionResult, out_dir, *,
         curves.update({f"{receiver}, d = {d:g} m": soil.receiver_at(receiver, f, d)
                        for d in distances[:3]})
     figs.append((f"Soil/tunnel receptances ({soil.attrs.get('model', '?')} model)",
-                 plots.plot_frfs(out / "soil_frf.png", f, curves, title="Soil receptance")))
+                 plots.plot_frfs(out / "soil_frf.png", f, curves, title="Soil receptance",
+                                 phase="unwrapped", legend_outside=True)))
     pad_psd = force_psd(p.coupled.pad_force_n_per_m, p.roughness_psd_m2_hz)
     centre = np.argsort(np.abs(p.coupled.pad_position_m))[:1]
     wheel_psd = force_psd(p.coupled.wheel_force_n_per_m, p.roughness_psd_m2_hz)
-    figs.append(("Force PSDs (eq. 4)", plots.plot_psds(
+    figs.append(("Force PSDs (eq. 4) for the site's roughness, and the roughness PSD", plots.plot_psds(
         out / "force_psd.png", f, {
             "leading wheel": wheel_psd[:, 0],
             f"pad at {p.coupled.pad_position_m[centre[0]]:g} m": pad_psd[:, centre[0]],
-            "sum over pads": pad_psd.sum(axis=1),
-            "roughness G_D (m^2/Hz)": p.roughness_psd_m2_hz},
-        title="Force PSDs per unit roughness PSD", ylabel="PSD (N^2/Hz; roughness m^2/Hz)")))
+            "sum over pads": pad_psd.sum(axis=1)},
+        title=f"Force PSDs (eq. 4) from the site's roughness at {p.settings.speed_m_s:g} m/s",
+        ylabel="force PSD (N^2/Hz)",
+        secondary={"roughness G_D": p.roughness_psd_m2_hz},
+        secondary_ylabel="roughness PSD (m^2/Hz)")))
     figs.append((f"Velocity PSD at {receiver}, eq. 5 (incoherent) and the coherent sum",
                  plots.plot_psds(out / "response_psd.png", f, {
                      kind: velocity_psd(f, p.displacement_psd_m2_hz[receiver, kind])
@@ -573,8 +647,10 @@ def write_figures(prediction: PredictionResult, out_dir, *,
         levels["measured"] = m.bands.level_db
         rms.append(("measured", series[-1][1], m.running_rms_slow_m_s, m.running_rms_fast_m_s))
     title = "Prediction" + (" and measurement" if measured is not None else "")
-    figs.append(("Vertical velocity time history (paper Fig. 4a)", plots.plot_time_histories(
-        out / "velocity_time_history.png", series, title=f"{title}: vertical velocity")))
+    figs.append(("Vertical velocity time history (paper Fig. 4a), peak (PPV) marked",
+                 plots.plot_time_histories(out / "velocity_time_history.png", series,
+                                           title=f"{title}: vertical velocity",
+                                           share_y=measured is None)))
     figs.append(("Velocity amplitude spectrum (paper Fig. 4b)", plots.plot_spectra(
         out / "velocity_spectrum.png", spectra, title=f"{title}: velocity spectrum",
         f_max_hz=float(f[-1]))))
@@ -584,7 +660,8 @@ def write_figures(prediction: PredictionResult, out_dir, *,
                  "beyond it)", plots.plot_band_levels(
                      out / "third_octave_levels.png", bands.nominal_hz, levels,
                      title=f"{title}: one-third-octave band levels (record averages)",
-                     incomplete=~bands.complete & bands.resolved, limits=_band_limits(p))))
+                     incomplete=~bands.complete & bands.resolved, limits=_band_limits(p),
+                     vdb_axis=True)))
     figs.append(("Running RMS velocity", plots.plot_running_rms(
         out / "running_rms.png", rms, title="Exponential running RMS")))
     figs += surface_figures(p, out)

@@ -156,8 +156,10 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
         ``amplitude(frequency_hz, offsets_m) -> (n, nf)`` complex spectral amplitude ``A_k``
         (peak amplitude of harmonic k, in the unit of the response) at the given offsets; one
         row per offset.
-    phases_rad : array_like, shape (nf,)
-        Random phase of each harmonic, the same for all positions.
+    phases_rad : array_like, shape (nf,) or (ns, nf)
+        Random phase of each harmonic, the same for all positions; one row per roughness
+        realisation to compose ``ns`` passages at once (`coupling.ensemble`): the amplitudes are
+        then evaluated once and the sum becomes one matrix product for all realisations.
     derivatives : tuple of int, default: (0,)
         Time-derivative orders to return: 0 displacement, 1 velocity, 2 acceleration.
     offset_rate_m_s : float, default: 0.0
@@ -172,7 +174,7 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
 
     Returns
     -------
-    ndarray, shape (len(derivatives), nt)
+    ndarray, shape (len(derivatives), nt), or (ns, len(derivatives), nt) for 2-D phases
         ``Re sum_k D^d [A_k(offset(t)) exp(i (2 pi f_k t + phi_k))]`` at ``t_n``, with
         ``D^d = sum_m binom(d, m) r^m A_k^(m) (i 2 pi f_k)^(d-m)``, ``r = offset_rate_m_s``.
 
@@ -190,9 +192,12 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
     if t.ndim != 1 or x.shape != t.shape or t.size == 0:
         raise ValueError(f"times_s and offsets_m must be 1-D of equal, non-zero length, got "
                          f"shapes {t.shape} and {x.shape}")
-    if f.ndim != 1 or phi.shape != f.shape:
-        raise ValueError(f"frequency_hz and phases_rad must be 1-D of equal length, got shapes "
-                         f"{f.shape} and {phi.shape}")
+    if f.ndim != 1 or phi.ndim not in (1, 2) or phi.shape[-1:] != f.shape or phi.size == 0:
+        raise ValueError(f"frequency_hz must be 1-D and phases_rad (nf,) or (ns, nf) with the same "
+                         f"nf, got shapes {f.shape} and {phi.shape}")
+    single = phi.ndim == 1
+    phi = np.atleast_2d(phi)
+    ns = phi.shape[0]
     if np.any(f < 0):
         raise ValueError("frequency_hz must be >= 0 Hz")
     if not derivatives or any(d not in (0, 1, 2) for d in derivatives):
@@ -206,7 +211,8 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
     factors = {m: np.array([math.comb(d, m) * rate ** m * (1j * omega) ** (d - m)
                             if d >= m else np.zeros(omega.size, dtype=complex)
                             for d in derivatives]) for m in orders}  # each (nd, nf)
-    out = np.empty((len(derivatives), t.size))
+    nd = len(derivatives)
+    out = np.empty((ns, nd, t.size))
     block = max(1, min(t.size, _BLOCK_ELEMENTS // max(1, f.size)))
     uniform = t.size > 1 and np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0.0)
     if uniform:
@@ -218,19 +224,23 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
         nb = stop - start
         if uniform:
             phase = steps[:nb]
-            shift = np.exp(1j * (omega * t[start] + phi))
+            shift = np.exp(1j * (omega * t[start] + phi))  # (ns, nf)
         else:
-            phase = np.exp(1j * (np.outer(t[start:stop], omega) + phi))
-            shift = np.ones(f.size)
-        total = np.zeros((len(derivatives), nb), dtype=complex)
+            phase = np.exp(1j * np.outer(t[start:stop], omega))
+            shift = np.exp(1j * phi)
+        total = np.zeros((ns, nd, nb), dtype=complex)
+
+        def seeded(m):  # the factors of order m for every realisation, (ns nd, nf)
+            return (factors[m][None] * shift[:, None, :]).reshape(ns * nd, f.size)
+
         if basis is not None:
             # A^(m) = sum_c weight[m, c] table_c: one phase product and one product with all
             # (m, d) factors per table, instead of one per derivative order
             weights, tables = basis(f, x[start:stop], tuple(orders))
-            stacked = np.concatenate([factors[m] * shift for m in orders])  # (nm nd, nf)
+            stacked = np.concatenate([seeded(m) for m in orders])  # (nm ns nd, nf)
             for c, table in enumerate(tables):
-                r = ((table * phase) @ stacked.T).reshape(nb, len(orders), len(derivatives))
-                total += np.einsum("mb,bmd->db", weights[:, c], r)
+                r = ((table * phase) @ stacked.T).reshape(nb, len(orders), ns, nd)
+                total += np.einsum("mb,bmsd->sdb", weights[:, c], r)
         else:
             values = ([amplitude(f, x[start:stop])] if len(orders) == 1
                       else amplitude(f, x[start:stop], order=tuple(orders)))
@@ -239,9 +249,9 @@ def compose(times_s, offsets_m, frequency_hz, amplitude: Callable, phases_rad, *
                 if a.shape != (nb, f.size):
                     raise ValueError(f"amplitude returned shape {a.shape}, expected "
                                      f"{(nb, f.size)}")
-                total += ((a * phase) @ (factors[m] * shift).T).T
-        out[:, start:stop] = total.real
-    return out
+                total += ((a * phase) @ seeded(m).T).T.reshape(ns, nd, nb)
+        out[:, :, start:stop] = total.real
+    return out[0] if single else out
 
 
 # --------------------------------------------------------------------------- response spectra

@@ -45,7 +45,8 @@ import numpy as np
 from coupling import CouplingSite, SoilFRF, load_site, stokes_soil_frf
 from coupling import measured as measured_records
 from coupling import prediction, sweep
-from coupling._atomic import staged_folder
+from coupling._atomic import staged_folder, write_manifest
+from coupling._console import configure_logging
 from coupling.site import defaulted_sections
 from coupling.soil_frf import plausibility as soil_frf_plausibility
 from coupling.distributed import dask_client
@@ -60,15 +61,18 @@ FIGURE_HOOKS: list = []
 
 def view_3d_hook(site: dict, frequency_hz: float):
     """A figure hook drawing the site's 3D mesh coloured by the response to a unit pad load at
-    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band)."""
+    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band), and writing
+    the field for ParaView as ``response_3d.vtu`` beside the picture."""
 
     def hook(result, out_dir):
-        from fem.view import response_field, save_response_picture
+        from fem.view import response_displacement, save_response_picture, write_response_file
 
-        tm, amplitude = response_field(site, frequency_hz)
-        path = save_response_picture(tm, amplitude, frequency_hz, Path(out_dir) / "response_3d.png")
-        return [(f"3D FEM mesh coloured by the vertical receptance to a unit pad load, {frequency_hz:g} Hz",
-                 path)]
+        tm, u = response_displacement(site, frequency_hz)
+        data = write_response_file(tm, [frequency_hz], u, Path(out_dir) / "response_3d.vtu")
+        print(f"3D response field for ParaView: {data}")
+        path = save_response_picture(tm, abs(u[0, :, 1]), frequency_hz, Path(out_dir) / "response_3d.png")
+        return [(f"3D FEM mesh coloured by the vertical receptance to a unit pad load, {frequency_hz:g} Hz "
+                 f"(the field for ParaView: {data.name})", path)]
 
     return hook
 
@@ -96,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep", default=None, metavar="SECTION.KEY=V1,V2,...",
                         help="parameter study over one site setting, e.g. "
                              "roughness.sncf_a=1e-6,2e-6,4e-6; writes OUT/sweep_<key>/ with overlays and "
-                             "the insertion gain per third-octave band against the first value")
+                             "the level change per third-octave band against the first value, dB")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS|FILE",
                         help="--sweep: run the values on this Dask cluster, given by its scheduler's "
                              "address (tcp://host:8786) or scheduler file (docs/distributed.md); "
@@ -126,7 +130,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-figures", action="store_true", help="write data and report only")
     parser.add_argument("--view-3d-hz", type=float, default=None, metavar="F_HZ",
                         help="also draw the 3D FEM mesh coloured by the response to a unit pad load "
-                             "at this frequency (one 3D solve: minutes and several GB)")
+                             "at this frequency, OUT/response_3d.png, and write the field for ParaView, "
+                             "OUT/response_3d.vtu (amplitude and phase of u; one 3D solve: minutes and "
+                             "several GB)")
     parser.add_argument("--save-soil", type=Path, default=None,
                         help="also write the soil FRF dataset used: FILE.csv (invert receptances) or "
                              "FILE.nc (netCDF, with receivers)")
@@ -138,7 +144,75 @@ def _parser() -> argparse.ArgumentParser:
                              "of the memory available now); a band that would need more is refused "
                              "before it starts")
     parser.add_argument("--quiet", action="store_true", help="no progress bars, warnings only")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="also log Dask's cluster messages (scheduler, workers)")
+    _add_spread_options(parser)
     return parser
+
+
+# ---- prediction bands and parameter uncertainty (issue 15: coupling.ensemble, .uncertainty)
+
+def _add_spread_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("spread (docs/calibration.md)")
+    group.add_argument("--passages", type=int, default=None, metavar="N",
+                       help="also N passages over roughness realisations (seeds seed..seed+N-1) "
+                            "sharing the coupled solve: 5/50/95 %% of every metric and band, the "
+                            "UNI 9614 statistic, the expected level from the PSDs; in "
+                            "OUT/ensemble/")
+    group.add_argument("--uncertainty", type=Path, default=None, metavar="STUDY.toml",
+                       help="parameter study instead of one prediction: site keys with "
+                            "distributions, Latin hypercube samples (runs on Dask as --sweep); "
+                            "percentile bands and a sensitivity ranking in OUT/uncertainty/")
+
+
+def _read_spread_options(args: argparse.Namespace, site: dict):
+    """Check --passages and read --uncertainty before any work; the study or None."""
+    from coupling import uncertainty
+
+    if args.passages is not None and args.passages < 2:
+        raise ValueError(f"--passages must be an integer >= 2, got {args.passages}")
+    if args.uncertainty is not None and args.sweep is not None:
+        raise ValueError("--uncertainty and --sweep are two studies: run them one at a time")
+    if args.uncertainty is None:
+        return None
+    return uncertainty.read_study(args.uncertainty, site,
+                                  optional_keys=prediction.optional_site_keys())
+
+
+def _run_uncertainty(args, site, study, soil, soil_for, out: Path) -> int:
+    from coupling import uncertainty
+
+    folder = out / "uncertainty"
+    options = dict(soil_for=soil_for, base_dir=args.site.parent, duration_s=args.duration_s,
+                   check=lambda variant: _check_sites(args, [variant]))
+    if args.workers == 0 and args.scheduler is None:
+        result = uncertainty.run_study(site, study, soil, **options)
+    else:
+        with dask_client(args.scheduler, workers=args.workers) as client:
+            result = uncertainty.run_study(site, study, soil, client=client, **options)
+    with staged_folder(folder) as stage:  # published as a whole, or not at all
+        files = uncertainty.write_study(result, stage, figures=not args.no_figures)
+        write_manifest(stage, [stage / name for _, name in files])
+    for name, key, rho, _ in result.sensitivity():
+        logger.info("%s: %s rho = %+.2f", name, key, rho)
+    logger.info("wrote %s", folder)
+    return 0
+
+
+def _run_passages(args, result, out: Path) -> None:
+    from coupling import ensemble
+
+    folder = out / "ensemble"
+    for name in result.receivers:
+        setup = ensemble.ensemble_setup(result, name)
+        run = ensemble.run_ensemble(setup, args.passages)
+        target = folder if len(result.receivers) == 1 else folder / name
+        with staged_folder(target) as stage:  # published as a whole, or not at all
+            files = ensemble.write_ensemble(run, stage, figures=not args.no_figures)
+            write_manifest(stage, [stage / n for _, n in files])
+        s = run.scalar_statistics()["ppv_mm_s"]
+        logger.info("%s: PPV over %d passages 5/50/95 %% = %.4g / %.4g / %.4g mm/s", name,
+                    run.size, s["p5"], s["p50"], s["p95"])
 
 
 def stokes_soil_for_site(site: dict, coupling: CouplingSite, frequency_hz: np.ndarray,
@@ -313,7 +387,8 @@ def _check_arguments(args: argparse.Namespace, parser: argparse.ArgumentParser) 
     if args.workers is not None and args.workers < 0:
         parser.error(f"--workers must be >= 0 (0: the sweep's values one after another, without Dask), "
                      f"got {args.workers}")
-    if (args.workers is not None or args.scheduler is not None) and args.sweep is None:
+    if (args.workers is not None or args.scheduler is not None) and args.sweep is None \
+            and args.uncertainty is None:  # --uncertainty: a study on Dask too (issue 15)
         parser.error("--workers and --scheduler apply to --sweep only (a single prediction runs in this "
                      "process); add --sweep or drop them")
     if args.measured_channel is not None and args.measured_channel < 0:
@@ -380,7 +455,9 @@ def _check_synthesis(sites: list[dict], frequency_hz: np.ndarray, args: argparse
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
+    if args.quiet and args.verbose:
+        parser.error("--quiet and --verbose exclude each other: choose one")
+    configure_logging(logging.WARNING if args.quiet else logging.INFO, dask_info=args.verbose)
     try:
         return _run(args, parser)
     except (ValueError, TypeError, OSError) as error:  # bad site, FRF, record or sweep: named
@@ -432,6 +509,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         study = sweep.parse_sweep(args.sweep, site, optional_keys=prediction.optional_site_keys())
     sites = [site] if study is None else [sweep.apply(site, study.key, v) for v in study.values]
     _check_sites(args, sites)
+    uncertain = _read_spread_options(args, site)
     coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
     out = _out_folder(args, coupling.name)
     record = None
@@ -451,6 +529,8 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         else:
             soil.to_csv(args.save_soil)
     progress = not args.quiet
+    if uncertain is not None:
+        return _run_uncertainty(args, site, uncertain, soil, soil_for if recomputable else None, out)
     if study is not None:
         folder = out / ("sweep_" + study.key.replace(".", "_").replace("[", "").replace("]", ""))
         options = dict(soil_for=soil_for if recomputable else None, base_dir=args.site.parent,
@@ -463,9 +543,9 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                     results = sweep.run_sweep(site, study, soil, stage, client=client, **options)
         for label, result in zip(study.labels(), results):
             m = result.metrics[result.receivers[0]]
-            logger.info("%s: PPV %.4g mm/s, max slow RMS %.4g mm/s", label, 1e3 * m.ppv_m_s,
-                        1e3 * m.max_rms_slow_m_s)
-        logger.info("wrote %s", folder / "report.md")
+            print(f"{label}: {result.receivers[0]}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max slow RMS "
+                  f"{1e3 * m.max_rms_slow_m_s:.4g} mm/s")
+        print(f"results in {folder} (report.md)")
         return 0
     result = prediction.run_prediction(site, soil, out, base_dir=args.site.parent, measured=record,
                                        duration_s=args.duration_s, figures=not args.no_figures,
@@ -474,12 +554,13 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
                                        progress=progress,
                                        soil_csv=soil.attrs.get("model") == "stokes" and args.frf is None,
                                        notes=notes)
-    for name in result.receivers:
+    if args.passages is not None:
+        _run_passages(args, result, out)
+    for name in result.receivers:  # the summary on stdout, the log on stderr
         m = result.metrics[name]
-        logger.info("%s: PPV %.4g mm/s, max running RMS %.4g mm/s (slow) %.4g mm/s (fast), %.1f VdB",
-                    name, 1e3 * m.ppv_m_s, 1e3 * m.max_rms_slow_m_s, 1e3 * m.max_rms_fast_m_s,
-                    m.max_rms_slow_vdb)
-    logger.info("wrote %s", out / "report.md")
+        print(f"{name}: PPV {1e3 * m.ppv_m_s:.4g} mm/s, max running RMS {1e3 * m.max_rms_slow_m_s:.4g} "
+              f"mm/s (slow) {1e3 * m.max_rms_fast_m_s:.4g} mm/s (fast), {m.max_rms_slow_vdb:.1f} VdB")
+    print(f"results in {out} (report.md)")
     return 0
 
 
