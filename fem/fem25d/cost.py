@@ -99,7 +99,7 @@ def band_dofs(model, settings, upper_hz: float) -> int:
     geometry = section_geometry(model, settings)
     size = element_size_function(model, settings, upper_hz)
     width = geometry.half_width_m + geometry.pml_thickness_m
-    low, high = geometry.bottom_y_m - geometry.pml_thickness_m, geometry.top_y_m + geometry.pml_thickness_m
+    low, high = geometry.bottom_y_m - geometry.pml_thickness_m, geometry.y_max_m  # no PML above a free surface
     dx, dy = width / _GRID, (high - low) / _GRID
     xs = (np.arange(_GRID) + 0.5) * dx
     ys = low + (np.arange(_GRID) + 0.5) * dy
