@@ -35,7 +35,7 @@ def test_estimated_unknowns_match_the_meshed_band(turin, upper_hz):
                                 geometry.pml_thickness_m, 10.0)
     meshed = assemble_operators(section, _materials(turin, geometry), turin, pml, order=2).n_dofs
     # 8.5 % high at 300 Hz on the half-space section of the surface default (Gmsh fills the wide soft
-    # top layer a little coarser than the grid estimate), within 3 % at 60 Hz
+    # top layer a little coarser than the grid estimate); within 8 % at 60 Hz
     assert band_dofs(turin, settings, upper_hz) == pytest.approx(meshed, rel=0.1)
 
 
