@@ -49,6 +49,8 @@ logger = logging.getLogger(__name__)
 #: Name of the response line along the invert (footprint averaged), used when the soil dataset
 #: has no receivers.
 INVERT = "invert"
+#: The receiver a measured record is compared with by default, when the site has it.
+MEASURED_RECEIVER_DEFAULT = "invert_sensor"
 
 #: A figure hook: ``hook(prediction, out_dir) -> [(caption, path), ...]``, e.g. a 3D view of the
 #: mesh coloured by the response, added by the FEM side.
@@ -282,12 +284,11 @@ def predict(site: dict | str | os.PathLike, soil: SoilFRF, *, base_dir=".", freq
     caught: list[str] = []
     with warnings.catch_warnings(record=True) as records:
         warnings.simplefilter("always")
-        receivers = tuple(r.name for r in coupling.receivers if r.name in soil.receiver_names)
+        receivers = predicted_receivers(coupling, soil)
         missing = [r.name for r in coupling.receivers if r.name not in soil.receiver_names]
         if missing:
             warnings.warn(f"receiver(s) {missing} of the site are not in the soil dataset "
                           f"({soil.attrs.get('model', '?')}): not predicted", stacklevel=2)
-        receivers = receivers or (INVERT,)
         coupled = solve_coupled(coupling.train, coupling.rail, coupling.pads, soil, frequency,
                                 speed_m_s=speed, progress=progress)
         g_d = coupling.roughness.psd_m2_hz(frequency, speed)
@@ -573,16 +574,20 @@ def _assessment_figures(prediction: PredictionResult, out: Path) -> list[tuple[s
 
 def write_figures(prediction: PredictionResult, out_dir, *,
                   measured: tuple[VelocityRecord, _metrics.VibrationMetrics] | None = None,
+                  receiver: str | None = None,
                   hooks: Sequence[FigureHook] = ()) -> list[tuple[str, Path]]:
     """Write the PNG figures; return ``(caption, path relative to out_dir)`` pairs.
 
+    The receiver figures (response PSD, time history, spectrum, band levels) show ``receiver``
+    (default: the first of ``prediction.receivers``), and a measured record is drawn beside it:
+    pass the receiver the record was taken at (`measured_receiver_name`).
     With an assessment, the band-level figures draw its criterion curves.
     """
     from . import plots
 
     out = Path(out_dir)
     p, f = prediction, prediction.frequency_hz
-    receiver = p.receivers[0]
+    receiver = p.receivers[0] if receiver is None else measured_receiver_name(p.receivers, receiver)
     figs = []
     # The closed-form models on a fine grid of their own: the solve grid (1 Hz) misses the
     # 1.08 Hz bounce and 1.43 Hz pitch modes of the car body; 0.2 % steps resolve them.
@@ -889,8 +894,28 @@ def _assessment_sections(assessment) -> tuple[tuple[str, str], ...]:
     return (("Assessment", _assessment.report_section(assessment)),)
 
 
+def predicted_receivers(coupling: CouplingSite, soil: SoilFRF) -> tuple[str, ...]:
+    """The receivers `predict` computes: the site's that the soil dataset has, else the invert."""
+    return tuple(r.name for r in coupling.receivers if r.name in soil.receiver_names) or (INVERT,)
+
+
+def measured_receiver_name(receivers: Sequence[str], name: str | None = None) -> str:
+    """The receiver a measured record is compared with.
+
+    ``name`` if given (it must be one of ``receivers``), else ``"invert_sensor"`` when the site
+    has it (the lining sensor of the paper's record), else the first receiver.
+    """
+    if name is None:
+        return MEASURED_RECEIVER_DEFAULT if MEASURED_RECEIVER_DEFAULT in receivers else receivers[0]
+    if name not in receivers:
+        raise ValueError(f"measured_receiver (--measured-receiver) = {name!r} is not a receiver of the site; "
+                         f"allowed: {', '.join(receivers)} (the [[receivers]] names of the site file); "
+                         f"give the name of the receiver the record was taken at")
+    return name
+
+
 def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured=None,
-                   frequency_hz=None, duration_s: float | None = None,
+                   measured_receiver: str | None = None, frequency_hz=None, duration_s: float | None = None,
                    position_step_m: float = 0.05, figures: bool = True,
                    hooks: Sequence[FigureHook] = (), progress: bool = True,
                    soil_csv: bool = False, notes: Sequence[str] = ()) -> PredictionResult:
@@ -910,6 +935,10 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
         Folder of the site file.
     measured : VelocityRecord, optional
         A measured record to compare with (same metrics, plotted beside the prediction).
+    measured_receiver : str, optional
+        The receiver the record was taken at, whose prediction the figures draw beside it
+        (default: ``"invert_sensor"`` if the site has it, else the first receiver). An unknown
+        name is refused (ValueError) before any computation.
     frequency_hz : array_like, optional
         Solve frequencies (default: the soil dataset's).
     duration_s, position_step_m
@@ -930,6 +959,12 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
     -------
     PredictionResult
     """
+    if measured_receiver is not None:
+        if measured is None:
+            raise ValueError("measured_receiver applies with a measured record only: pass measured= too, "
+                             "or drop measured_receiver")
+        measured_receiver_name(predicted_receivers(CouplingSite.from_site(site, base_dir=base_dir), soil),
+                               measured_receiver)
     prediction = predict(site, soil, base_dir=base_dir, frequency_hz=frequency_hz,
                          duration_s=duration_s, position_step_m=position_step_m,
                          progress=progress)
@@ -939,7 +974,8 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
         if not isinstance(measured, VelocityRecord):
             raise TypeError(f"measured must be a VelocityRecord, got {type(measured).__name__}")
         band = (float(prediction.frequency_hz[0]), float(prediction.frequency_hz[-1]))
-        ppv = max(m.ppv_m_s for m in prediction.metrics.values())
+        measured_receiver = measured_receiver_name(prediction.receivers, measured_receiver)
+        ppv = prediction.metrics[measured_receiver].ppv_m_s
         for note in record_plausibility(measured, prediction_range_hz=band, predicted_ppv_m_s=ppv):
             logger.warning("%s", note)
             extra.append(note)
@@ -951,7 +987,8 @@ def run_prediction(site: dict, soil: SoilFRF, out_dir, *, base_dir=".", measured
         if soil_csv:
             soil.to_csv(out / "soil_frf.csv")
         files = write_data(prediction, out, measured=pair)
-        figs = write_figures(prediction, out, measured=pair, hooks=hooks) if figures else []
+        figs = (write_figures(prediction, out, measured=pair, receiver=measured_receiver, hooks=hooks)
+                if figures else [])
         report = write_report(prediction, out, figures=figs, files=files, measured=pair)
         write_manifest(out, [out / rel for _, rel in files] + [out / rel for _, rel in figs] + [report])
     return prediction

@@ -29,6 +29,7 @@ Examples
     python scripts/predict_site.py --sweep roughness.sncf_a=1e-6,2e-6,4e-6
     python scripts/predict_site.py --sweep operation.speed_m_s=8,10,12 --scheduler tcp://host:8786
     python scripts/predict_site.py --measured record.csv            # time_s,velocity_m_s
+    python scripts/predict_site.py --measured floor.csv --measured-receiver building
     python scripts/predict_site.py --measured record.wav --measured-scale 1e-6
 """
 
@@ -110,6 +111,10 @@ def _parser() -> argparse.ArgumentParser:
                              "0 runs the values one after another in this process, without Dask")
     parser.add_argument("--measured", type=Path, default=None,
                         help="measured vertical velocity to compare with: CSV time_s,velocity_m_s or WAV")
+    parser.add_argument("--measured-receiver", default=None, metavar="NAME",
+                        help="--measured: the site receiver the record was taken at, whose prediction the "
+                             "figures draw beside it (default: invert_sensor if the site has it, else the "
+                             "first receiver)")
     parser.add_argument("--measured-scale", type=float, default=None, metavar="M_S_PER_UNIT",
                         help="WAV only: velocity per stored sample unit, m/s")
     parser.add_argument("--measured-channel", type=int, default=None,
@@ -393,6 +398,8 @@ def _check_arguments(args: argparse.Namespace, parser: argparse.ArgumentParser) 
                      "process); add --sweep or drop them")
     if args.measured_channel is not None and args.measured_channel < 0:
         parser.error(f"--measured-channel must be >= 0 (0 is the first channel), got {args.measured_channel}")
+    if args.measured_receiver is not None and args.measured is None:
+        parser.error("--measured-receiver applies with --measured only: add --measured FILE or drop it")
     wav = args.measured is not None and args.measured.suffix.lower() == ".wav"
     if (args.measured_scale is not None or args.measured_channel is not None) and not wav:
         parser.error("--measured-scale and --measured-channel apply to a WAV record (--measured FILE.wav) only")
@@ -548,6 +555,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         print(f"results in {folder} (report.md)")
         return 0
     result = prediction.run_prediction(site, soil, out, base_dir=args.site.parent, measured=record,
+                                       measured_receiver=args.measured_receiver,
                                        duration_s=args.duration_s, figures=not args.no_figures,
                                        hooks=[*FIGURE_HOOKS, *([view_3d_hook(site, args.view_3d_hz)]
                                                                 if args.view_3d_hz is not None else [])],

@@ -261,3 +261,69 @@ def test_assessment_section_and_files(run):
         assert written[key] == pytest.approx(again[key], abs=1e-3)
     for key in ("uni9614_v_sor_mm_s2", "wb_vdv_day_m_s1_75", "kb_fmax_mm_s"):
         assert written[key] == pytest.approx(again[key], rel=1e-4)
+
+
+def _two_receiver_site(tmp_path) -> Path:
+    """The small full-space site with a second receiver listed first, in the soil below the sensor."""
+    path = _site(tmp_path)
+    text = path.read_text().replace('[[receivers]]\nname = "invert_sensor"',
+                                    '[[receivers]]\nname = "soil_point"\nx_m = 0.6\ny_m = -5.0\n\n'
+                                    '[[receivers]]\nname = "invert_sensor"', 1)
+    assert 'name = "soil_point"' in text
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("chosen,expected", [(None, "invert_sensor"), ("soil_point", "soil_point")])
+def test_measured_record_is_drawn_beside_its_own_receiver(tmp_path, monkeypatch, chosen, expected):
+    """The figures put the record beside the receiver it was taken at, not the first receiver.
+
+    The plotting functions are replaced by recorders (no PNG is drawn); the time-history figure's
+    series labels name the predicted receiver.
+    """
+    from coupling import plots, prediction
+
+    drawn = []
+
+    def recorder(path, *args, **kwargs):
+        drawn.append((Path(path).name, args))
+        Path(path).write_bytes(b"figure placeholder")  # the manifest hashes every figure
+        return Path(path)
+
+    for name in dir(plots):
+        if name.startswith("plot_"):
+            monkeypatch.setattr(plots, name, recorder)
+    fs = 256.0
+    t = np.arange(int(4 * fs)) / fs
+    record = measured.VelocityRecord(time_s=t, velocity_m_s=1e-4 * np.sin(2 * np.pi * 20.0 * t), sample_rate_hz=fs,
+                                     source="record.csv")
+    site_path = _two_receiver_site(tmp_path)
+    site = predict_site.load_site(site_path)
+    coupling = prediction.CouplingSite.from_site(site, base_dir=site_path.parent)
+    f = np.arange(5.0, 100.1, 5.0)
+    soil = predict_site.stokes_soil_for_site(site, coupling, f, distance_step_m=0.5, progress=False)
+    result = prediction.run_prediction(site, soil, tmp_path / "out", base_dir=site_path.parent,
+                                       measured=record, measured_receiver=chosen, duration_s=6.0,
+                                       progress=False)
+    assert result.receivers == ("soil_point", "invert_sensor")  # the first receiver is not the sensor
+    series = dict(drawn)["velocity_time_history.png"][0]
+    assert series[0][0] == f"prediction, {expected}"
+    np.testing.assert_array_equal(series[0][2], result.passages[expected].velocity_m_s)
+    assert series[1][0].startswith("measured")
+
+
+def test_unknown_measured_receiver_is_refused(tmp_path, capsys):
+    fs = 200.0
+    t = np.arange(int(4 * fs)) / fs
+    measured.write_csv(tmp_path / "record.csv", t, 1e-4 * np.sin(2 * np.pi * 20.0 * t))
+    with pytest.raises(SystemExit) as exit_info:
+        predict_site.main(["--site", str(_two_receiver_site(tmp_path)), "--out", str(tmp_path / "out"),
+                           "--measured", str(tmp_path / "record.csv"), "--measured-receiver", "sensor",
+                           *SMALL])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "'sensor' is not a receiver" in err and "soil_point, invert_sensor" in err, err
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(SystemExit):
+        predict_site.main(["--out", str(tmp_path / "out"), "--measured-receiver", "soil_point", "--quiet"])
+    assert "--measured-receiver applies with --measured only" in capsys.readouterr().err
