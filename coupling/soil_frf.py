@@ -118,7 +118,7 @@ class SoilFRF:
     receiver_m_per_n : array_like of complex, shape (nf, nr, nd), default: empty
         Vertical receptance (m/N) at each receiver with the load at longitudinal distance ``d``.
     attrs : mapping of str to str, default: {}
-        Provenance: ``model`` (``fem3d``, ``fem2.5d``, ``stokes``, ``csv``), site hash, mesh,
+        Provenance: ``model`` (``fem3d``, ``fem2.5d``, ``stokes``, ``csv``, ``layered-halfspace``, ``pipe-in-pipe``), site hash, mesh,
         solver.
     """
 
