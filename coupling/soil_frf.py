@@ -118,8 +118,10 @@ class SoilFRF:
     receiver_m_per_n : array_like of complex, shape (nf, nr, nd), default: empty
         Vertical receptance (m/N) at each receiver with the load at longitudinal distance ``d``.
     attrs : mapping of str to str, default: {}
-        Provenance: ``model`` (``fem3d``, ``fem2.5d``, ``stokes``, ``csv``, ``layered-halfspace``, ``pipe-in-pipe``), site hash, mesh,
-        solver.
+        Provenance: ``model`` (``fem3d``, ``fem2.5d``, ``stokes``, ``csv``, and the references
+        ``layered-halfspace`` and ``pipe-in-pipe``), site hash, mesh, solver; a 2.5D dataset with
+        a ground surface adds ``surface_y_m``, ``interfaces_y_m``, ``tunnel_inner_radius_m``,
+        ``lining_thickness_m`` (docs/interfaces.md).
     """
 
     frequency_hz: np.ndarray
