@@ -101,7 +101,7 @@ def read_cache_entry(path: str | Path, key: str, frequency_hz):
     try:
         frf = SoilFRF.from_netcdf(path)
     except (OSError, ValueError) as error:  # corrupt or truncated
-        logger.warning("soil FRF cache entry %s is unreadable (%s): computing it again", path, error)
+        logger.warning("soil FRF cache entry %s is damaged or unreadable (%s): computing it again", path, error)
         return None
     wanted = np.asarray(frequency_hz, dtype=float)
     found = frf.attrs.get("site_hash")
