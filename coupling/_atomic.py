@@ -80,6 +80,24 @@ def write_bytes(path: str | Path, data) -> Path:
     return Path(path)
 
 
+def write_netcdf_bytes(path: str | Path, dataset, **to_netcdf) -> Path:
+    """Build ``dataset`` (an xarray Dataset) as netCDF bytes in memory and write them with
+    `write_bytes`.
+
+    While a Dask distributed client is the default scheduler, xarray guards its writes with a
+    distributed lock named after the target, which an in-memory target cannot name (``Semaphore or
+    Lock <BytesIO> not known``, seen at the end of a 2.5D sweep on Dask). The dataset is in memory,
+    so the build runs on the synchronous scheduler, with a local lock.
+    """
+    try:
+        import dask
+    except ImportError:  # no Dask: xarray uses a local lock anyway
+        return write_bytes(path, dataset.to_netcdf(**to_netcdf))
+    with dask.config.set(scheduler="synchronous"):
+        data = dataset.to_netcdf(**to_netcdf)
+    return write_bytes(path, data)
+
+
 def array_digest(*arrays) -> str:
     """SHA-256 of arrays (values, dtype and shape; a tuple of names becomes a string array), hex."""
     digest = hashlib.sha256()

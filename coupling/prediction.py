@@ -32,7 +32,7 @@ import numpy as np
 
 from . import assessment as _assessment
 from . import metrics as _metrics
-from ._atomic import atomic_path, staged_folder, write_bytes, write_manifest
+from ._atomic import atomic_path, staged_folder, write_manifest, write_netcdf_bytes
 from . import timehistory
 from .coupled import CoupledResult, solve_coupled
 from .measured import VelocityRecord, comparison_range_hz, record_plausibility
@@ -444,7 +444,7 @@ def write_netcdf(path, prediction: PredictionResult, *,
     """The prediction as one netCDF4/HDF5 dataset (xarray, h5netcdf engine): `prediction_dataset`."""
     ds = prediction_dataset(prediction, measured=measured)
     path = Path(path)
-    return write_bytes(path, ds.to_netcdf(engine="h5netcdf"))
+    return write_netcdf_bytes(path, ds, engine="h5netcdf")
 
 
 def metrics_frame(prediction: PredictionResult, *,

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import CorruptFileError, array_digest, atomic_path, file_digest, write_bytes
+from ._atomic import CorruptFileError, array_digest, atomic_path, file_digest, write_netcdf_bytes
 
 __all__ = ["SoilFRF", "CSV_HEADER", "CorruptFileError"]
 
@@ -307,7 +307,7 @@ class SoilFRF:
         encoding = ({name: {"dtype": "float32", "zlib": True, "complevel": 4, "shuffle": True}
                      for name in ("invert_re", "invert_im", "receiver_re", "receiver_im")}
                     if single_precision else None)
-        write_bytes(path, dataset.to_netcdf(engine="h5netcdf", encoding=encoding))
+        write_netcdf_bytes(path, dataset, engine="h5netcdf", encoding=encoding)
         logger.info("wrote soil FRF dataset %s (%d frequencies, %d distances, %d receivers)",
                     path, self.frequency_hz.size, self.distance_m.size, len(self.receiver_names))
 

@@ -186,3 +186,18 @@ def test_two_processes_writing_one_netcdf_leave_one_whole_file(tmp_path):
     reference = {abs(_frf(s).invert_m_per_n[0, 0]) for s in (1.0, 2.0)}
     assert abs(final.invert_m_per_n[0, 0]) in reference and seen <= reference
     assert [p.name for p in tmp_path.iterdir()] == ["frf.nc"]
+
+
+def test_a_dataset_is_written_while_a_dask_client_is_the_default_scheduler(tmp_path):
+    """xarray guards netCDF writes with a distributed lock named after the target while a client
+    is active; the in-memory build must not ask for one (it failed at the end of a 2.5D sweep)."""
+    distributed = pytest.importorskip("distributed")
+    frf = SoilFRF(frequency_hz=np.array([1.0, 2.0]), distance_m=np.array([0.0, 1.0]),
+                  invert_m_per_n=np.array([[1e-9 - 1e-10j, 5e-10 - 1e-10j]] * 2),
+                  receiver_names=(), receiver_xy_m=np.zeros((0, 2)),
+                  receiver_m_per_n=np.zeros((2, 0, 2), dtype=complex), attrs={"model": "csv"})
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=1,
+                            dashboard_address=":0"):
+        frf.to_netcdf(tmp_path / "frf.nc")
+    back = SoilFRF.from_netcdf(tmp_path / "frf.nc")
+    np.testing.assert_array_equal(back.invert_m_per_n, frf.invert_m_per_n)
