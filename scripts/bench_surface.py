@@ -149,7 +149,7 @@ def limits(out: Path) -> None:
     """(a) invert FRFs as the depth grows, against the full space; (b) surface FRFs with the margin
     and the PML doubled."""
     material = Material("soil", 400.0, 0.3, 2000.0, 0.02)
-    site = tomllib.loads((REPO / "sites" / "turin_fullspace.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     tunnel = SectionModel.from_site(site)
     frequencies = [10.0, 40.0]
     settings = Fem25dSettings(band_upper_edges_hz=tuple(frequencies), max_distance_m=20.0, distance_step_m=1.0)
@@ -176,7 +176,7 @@ def limits(out: Path) -> None:
 
 
 def _turin(soft: bool, x_to_m: float = 50.0) -> dict:
-    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
     for entry in site["receivers"]:
         if "x_to_m" in entry:
             entry["x_to_m"] = x_to_m

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-TURIN = (REPO / "sites" / "turin_fullspace.toml").read_text()  # the full space: one layer, the lining sensor
+TURIN = (REPO / "sites" / "turin.toml").read_text()  # the full space: one layer, the lining sensor
 
 
 def _script(name: str):

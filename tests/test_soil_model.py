@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _turin():
-    return tomllib.loads((REPO / "sites" / "turin_fullspace.toml").read_text())
+    return tomllib.loads((REPO / "sites" / "turin.toml").read_text())
 
 
 def _small_25d():
@@ -53,7 +53,8 @@ def test_request_key_follows_what_changes_the_result():
 def test_shipped_turin_dataset_matches_the_site_file():
     from coupling.soil_frf import SoilFRF
 
-    # the default site, sites/turin.toml (the ground surface and its receivers)
+    # the default site, sites/turin.toml (the paper's full space; the ground-surface site
+    # sites/turin_surface.toml ships no dataset: its sweep takes hours on 2 cores)
     shipped = SoilFRF.from_netcdf(REPO / "results" / "turin" / "soil_frf.nc")
     assert shipped.attrs["model"] == "fem2.5d"
     default = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
