@@ -144,7 +144,7 @@ def test_bad_input_is_refused_before_any_work(case: Case, tmp_path, capsys):
     assert not out.exists(), "a refused input must leave no output folder"
 
 
-def test_missing_sections_and_a_soil_fall_back_are_loud_and_reported(tmp_path, caplog):
+def test_missing_sections_and_a_soil_fall_back_are_loud_and_reported(tmp_path, capsys):
     """No [vehicle] and no [[receivers]]: Table 1 and the invert line are used, each said as a
     warning (kept under --quiet) and in the report; the FEM FRFs of the shipped dataset do not
     match this site, so the analytic fall-back is a warning and a report note too."""
@@ -152,11 +152,11 @@ def test_missing_sections_and_a_soil_fall_back_are_loud_and_reported(tmp_path, c
     site.write_text(_without(TURIN, "[vehicle]", "[[receivers]]"))
     out = tmp_path / "out"
     main = _script("predict_site").main
-    with caplog.at_level("WARNING"):
-        code = main(["--site", str(site), "--out", str(out), "--quiet", "--no-figures",
-                     "--frequency-min-hz", "20", "--frequency-max-hz", "60", "--frequency-step-hz", "20"])
+    code = main(["--site", str(site), "--out", str(out), "--quiet", "--no-figures",
+                 "--frequency-min-hz", "20", "--frequency-max-hz", "60", "--frequency-step-hz", "20"])
     assert code == 0
-    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    # the script's console (coupling._console) writes its warnings to stderr, where a user reads them
+    warned = capsys.readouterr().err.splitlines()
     report = (out / "report.md").read_text()
     for words in (("[vehicle] is missing", "Table 1"), ("[[receivers]] is missing", "invert"),
                   ("soil model fall-back", "Stokes", "--soil fem")):
