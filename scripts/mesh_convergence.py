@@ -345,10 +345,14 @@ def finer_sampling(settings):
 
 
 def larger_pml(settings):
-    """`settings` with a PML 1.5 x thicker at the same element size, stretched 1.5 x further."""
+    """`settings` with a PML 1.5 x thicker at the same element size, stretched 1.5 x further (a
+    fixed stretch times 1.5; an error-controlled one through its reflection tolerance, since the
+    estimated reflection ``exp(-2 q ell)`` of a 1.5 x longer stretch is the tolerance to the 1.5)."""
+    stretch = ({"pml_stretch_wavelengths": 1.5 * settings.pml_stretch_wavelengths}
+               if settings.pml_stretch_wavelengths is not None
+               else {"pml_reflection_tolerance": settings.pml_reflection_tolerance ** 1.5})
     return replace(settings, pml_thickness_m=1.5 * settings.pml_thickness_m,
-                   pml_elements=max(1, round(1.5 * settings.pml_elements)),
-                   pml_stretch_wavelengths=1.5 * settings.pml_stretch_wavelengths)
+                   pml_elements=max(1, round(1.5 * settings.pml_elements)), **stretch)
 
 
 def _lines_25d(result) -> np.ndarray:

@@ -23,10 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .frf import _materials, element_size_function, section_geometry
+from .frf import _materials, band_pml, element_size_function, section_geometry
 from .model import SectionModel
 from .operators import assemble_operators
-from .pml import PerfectlyMatchedLayer
 from .settings import Fem25dSettings
 from .solvers import make_solver
 from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
@@ -75,8 +74,7 @@ def section_field(model: SectionModel, frequencies_hz, distances_m, *,
     soil_p = [m.p_wave_speed_m_s for m in model.layers]
     damping = min(m.damping_ratio for m in model.layers)
     section = build_section(geometry, element_size_function(model, settings, upper))
-    pml = PerfectlyMatchedLayer(geometry.half_width_m, geometry.bottom_y_m, geometry.top_y_m,
-                                geometry.pml_thickness_m, settings.pml_stretch_wavelengths * max(soil_p) / lower)
+    pml = band_pml(model, settings, geometry, lower)  # the sweep's own PML for this band
     operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
     element = skfem.ElementTriP2() if settings.element_order == 2 else skfem.ElementTriP1()
     basis = skfem.Basis(section.skfem, element, intorder=2 * settings.element_order)
