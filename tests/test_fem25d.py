@@ -314,6 +314,38 @@ def _check_reduced_basis_against_direct():
     solver.release()
 
 
+def test_reduced_pencil_evaluation_matches_batched_solves():
+    """Thousands of candidates go through the eigen-decomposition of the reduced quadratic pencil;
+    it must give the reduced solutions of the batched dense solves, at every candidate."""
+    from fem._threads import limited_threads
+
+    with limited_threads(1):
+        operators, _ = _small_operators()
+        omega = 2 * math.pi * 30.0
+        solver = make_solver(operators.pattern, "auto")
+        basis = ReducedBasis(operators, solver)
+        k_s = omega / 400.0
+        basis.sweep(np.linspace(0.0, 3 * k_s, 200), omega, tolerance=1e-5)
+        k = np.linspace(0.0, 3 * k_s, 3001)  # above the pencil's threshold of 1000 candidates
+        y = basis._reduced_solutions(k, omega)
+        m = basis.size
+        r = basis._reduced[:, :m, :m]
+        system = (r[0] - omega**2 * r[3])[None] + k[:, None, None] * r[1][None] + (k**2)[:, None, None] * r[2][None]
+        exact = np.linalg.solve(system, np.broadcast_to(basis._Vg[:m], (k.size, m))[..., None])[..., 0]
+        error = np.linalg.norm(y - exact, axis=1) / np.linalg.norm(exact, axis=1)
+        assert m >= 8 and error.max() <= 1e-8
+        # the residual estimate (a polynomial of degree 4 in k) equals the explicit residual above
+        # its round-off floor (about 1e-7 here, three decades below the default tolerance 1e-4)
+        coarse = ReducedBasis(operators, solver)
+        with pytest.warns(RuntimeWarning, match="after 1 rounds"):  # and its result uses every solve
+            coarse.sweep(np.linspace(0.0, 3 * k_s, 50), omega, tolerance=1e-2, max_rounds=1)
+        y, estimate = coarse._evaluate(k[::100], omega)
+        explicit = np.array([coarse._explicit_residual(kk, omega, yy) for kk, yy in zip(k[::100], y)])
+        assert explicit.max() > 1e-3
+        assert np.allclose(estimate, explicit, rtol=1e-3, atol=1e-6)
+        solver.release()
+
+
 def test_thread_limit_is_applied_and_restored():
     from fem._threads import _openblas_controls, limited_threads
 

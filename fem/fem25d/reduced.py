@@ -8,12 +8,16 @@ Reduced Basis Methods for Parametrized PDEs*, Springer 2016, ch. 3) builds the s
 solves chosen where the current approximation is worst:
 
 1. ``V`` (orthonormal columns) spans the solutions computed so far; the Galerkin reduced system
-   ``V^H A(k, w) V y = V^H g`` is solved for *every* candidate wavenumber (a batched dense solve of
-   size ``m``, the basis size). The projections ``V^H K_j V`` do not depend on ``(k, w)``, so the
-   basis carries over from one frequency to the next at no cost.
+   ``V^H A(k, w) V y = V^H g`` is solved for *every* candidate wavenumber: a batched dense solve of
+   size ``m`` (the basis size) for up to a thousand candidates, beyond that through one
+   eigen-decomposition of the reduced quadratic pencil in ``k`` (``O(m^2)`` per candidate; far
+   surface receivers need up to ten thousand candidates per frequency). The projections
+   ``V^H K_j V`` do not depend on ``(k, w)``, so the basis carries over from one frequency to the
+   next at no cost.
 2. The residual ``||A V y - g|| / ||g||`` is evaluated exactly for every candidate through the
    Gram matrix of ``B = [K0 V, K1 V, K2 V, M V]``: with ``z = (1, k, k^2, -w^2) (x) y`` it is
-   ``z^H (B^H B) z - 2 Re z^H B^H g + g^H g``, ``O(m^2)`` per candidate, no sparse work.
+   ``z^H (B^H B) z - 2 Re z^H B^H g + g^H g``, a polynomial of degree 4 in ``k`` whose five
+   coefficient matrices are summed once per call: ``5 m^2`` per candidate, no sparse work.
 3. The largest local maxima of that estimate are checked with the explicit residual
    ``sum_j c_j (A_j V) y - g`` (``O(m n)`` each, from the stored images): the estimate subtracts
    large numbers and has a noise floor that depends on the operator's scale, so it ranks but
@@ -112,15 +116,61 @@ class ReducedBasis:
     def _evaluate(self, k: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray]:
         """Reduced solutions ``y`` (nk, m) and relative residuals (nk,) at the candidates."""
         m = self.size
+        y = self._reduced_solutions(k, omega)
+        # the residual's square is a polynomial of degree 4 in k: z = (1, k, k^2, -w^2) (x) y, and
+        # z^H G z = sum_p k^p y^H H_p y with H_p the sum of the Gram blocks of total degree p
+        # (5 products of size m per candidate instead of 16)
+        degree, scale = (0, 1, 2, 0), (1.0, 1.0, 1.0, -omega**2)
+        gram = self._gram[:m, :, :m, :]
+        quadratic = np.zeros(k.size)
+        for p in range(5):
+            h = sum(scale[i] * scale[j] * gram[:, i, :, j]
+                    for i in range(4) for j in range(4) if degree[i] + degree[j] == p)
+            quadratic += k**p * np.einsum("ka,ka->k", y.conj(), y @ h.T).real
         c = np.stack([np.ones_like(k), k, k * k, np.full_like(k, -omega**2)], axis=1)  # (nk, 4)
-        system = (c @ self._reduced[:, :m, :m].reshape(4, m * m)).reshape(k.size, m, m)
-        rhs = np.broadcast_to(self._Vg[:m], (k.size, m))[..., None]
-        y = np.linalg.solve(system, rhs)[..., 0]
-        z = (y[:, :, None] * c[:, None, :]).reshape(k.size, 4 * m)
-        gram = self._gram[:m, :, :m, :].reshape(4 * m, 4 * m)
-        quadratic = np.einsum("ki,ki->k", z.conj(), z @ gram.T).real
-        residual2 = quadratic - 2 * (z.conj() @ self._Bg[:m].reshape(4 * m)).real + self._g_norm2
+        linear = np.einsum("kj,kj->k", c, y.conj() @ self._Bg[:m]).real
+        residual2 = quadratic - 2 * linear + self._g_norm2
         return y, np.sqrt(np.clip(residual2, 0.0, None) / self._g_norm2)
+
+    def _reduced_solutions(self, k: np.ndarray, omega: float) -> np.ndarray:
+        """``y(k) = (A0 + k A1 + k^2 A2)^{-1} V^H g`` at every candidate, (nk, m).
+
+        Many candidates (thousands per frequency for far receivers) are evaluated through the
+        eigen-decomposition of the reduced quadratic pencil: with ``w = (y, k y)`` the system is
+        ``(S + k I) w = (0, A2^{-1} V^H g)``, ``S = [[0, -I], [A2^{-1} A0, A2^{-1} A1]]``, so with
+        ``S = X diag(lambda) X^{-1}``, ``y(k) = X_1 diag(1 / (lambda + k)) X^{-1} (0, A2^{-1} V^H g)``:
+        one decomposition of size ``2m`` per call, then ``O(m^2)`` per candidate instead of a dense
+        solve ``O(m^3)`` each. The decomposition is checked against direct solves at a few
+        candidates; if the eigenvectors are too ill-conditioned for that check (relative
+        difference above 1e-8), the direct batched solves are used. Either way the residuals that
+        decide the basis are computed from the returned ``y``, so the error control stands.
+        """
+        m = self.size
+        reduced = self._reduced[:, :m, :m]
+        a0, a1, a2 = reduced[0] - omega**2 * reduced[3], reduced[1], reduced[2]
+        rhs = self._Vg[:m]
+
+        def direct(kk):
+            system = a0[None] + kk[:, None, None] * a1[None] + (kk * kk)[:, None, None] * a2[None]
+            return np.linalg.solve(system, np.broadcast_to(rhs, (kk.size, m))[..., None])[..., 0]
+
+        if k.size < 1000:  # measured break-even of one decomposition: 300-500 direct solves (m = 40-160)
+            return direct(k)
+        try:
+            a2_a0, a2_a1, a2_b = np.split(np.linalg.solve(a2, np.column_stack([a0, a1, rhs])), [m, 2 * m], axis=1)
+            companion = np.block([[np.zeros((m, m)), -np.eye(m)], [a2_a0, a2_a1]])
+            lam, vectors = np.linalg.eig(companion)
+            coefficients = np.linalg.solve(vectors, np.concatenate([np.zeros(m), a2_b[:, 0]]))
+        except np.linalg.LinAlgError:
+            return direct(k)
+        y = ((vectors[:m] * coefficients) @ (1.0 / (lam[:, None] + k[None, :]))).T
+        check = np.linspace(0, k.size - 1, 6).round().astype(int)
+        exact = direct(k[check])
+        error = np.linalg.norm(y[check] - exact, axis=1) / np.maximum(np.linalg.norm(exact, axis=1), 1e-300)
+        if not np.all(error <= 1e-8):
+            logger.debug("reduced pencil eigenvectors ill-conditioned (%.1e): direct solves", error.max())
+            return direct(k)
+        return y
 
     def _explicit_residual(self, wavenumber: float, omega: float, y: np.ndarray) -> float:
         """``||A(k, w) V y - g|| / ||g||`` from the stored images ``B = A_j V`` (no sparse work)."""
@@ -185,4 +235,6 @@ class ReducedBasis:
                 RuntimeWarning, stacklevel=2,
             )
         m = self.size
+        if y.shape[1] != m:  # the rounds ran out right after adding solutions: use them too
+            y, _ = self._evaluate(k, omega_rad_s)
         return y @ self._footprint[:m], self._receivers[:, :m] @ y.T
