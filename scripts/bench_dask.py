@@ -44,7 +44,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin.toml", help="site file (TOML)")
+    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin_full_space.toml", help="site file (TOML)")
     size = parser.add_mutually_exclusive_group()
     size.add_argument("--reduced", dest="reduced", action="store_true", default=True,
                       help="smaller model of the site (default; see above)")

@@ -41,7 +41,7 @@ table is printed; with ``--out DIR`` it is written as ``DIR/bench_summary.csv`` 
 
 Examples
 --------
-python scripts/bench_frf.py                                  # part 1 on sites/turin.toml, to 60 Hz
+python scripts/bench_frf.py                                  # part 1 on sites/turin_full_space.toml, to 60 Hz
 python scripts/bench_frf.py --full --skip-part1 --out results/bench    # part 2: 2.5D, 3D bands that fit
 python scripts/bench_frf.py --full --skip-part1 --skip-3d    # part 2, 2.5D only (3D bands estimated)
 """
@@ -479,7 +479,7 @@ def part2(args: argparse.Namespace, site: dict, report: dict) -> list[dict]:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=Path("sites/turin.toml"), help="site file (default: %(default)s)")
+    parser.add_argument("--site", type=Path, default=Path("sites/turin_full_space.toml"), help="site file (default: %(default)s)")
     parser.add_argument("--f-max-hz", type=float, default=60.0, help="upper frequency of part 1, Hz (default: %(default)s)")
     parser.add_argument("--obvious-sample", type=int, default=2,
                         help="frequencies at which the obvious way is timed (default: %(default)s)")

@@ -17,7 +17,7 @@ comes from. The 3D results are cached (``results/cache/frf``), so a rerun only p
 
 Examples
 --------
-python scripts/cross_check_3d.py --frequencies-hz 1:60:1 --out results/turin/cross_check
+python scripts/cross_check_3d.py --frequencies-hz 1:60:1 --out results/turin_full_space/cross_check
 python scripts/cross_check_3d.py --frequencies-hz 5,10,20 --set model.absorbing_thickness_cap_m=20 \\
     --out /tmp/cross_check_big
 """
@@ -100,8 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin.toml",
-                        help="site file (default: sites/turin.toml)")
+    parser.add_argument("--site", type=Path, default=REPO / "sites" / "turin_full_space.toml",
+                        help="site file (default: sites/turin_full_space.toml)")
     parser.add_argument("--frequencies-hz", type=parse_frequencies, default=parse_frequencies("5:60:5"),
                         help="frequencies, Hz: start:stop:step or a list (default 5:60:5); on the "
                              "site's [fem] grid")

@@ -43,7 +43,7 @@ against frequency) and prints the tables.
 
 Example
 -------
-python scripts/mesh_convergence.py --model fem2.5d --out results/turin/convergence_25d
+python scripts/mesh_convergence.py --model fem2.5d --out results/turin_full_space/convergence_25d
 python scripts/mesh_convergence.py --model fem2.5d --f-max-hz 60 --frequencies-hz 20 40 60 --size-factors 2 1.5 1 0.75 0.5
 python scripts/mesh_convergence.py --model fem3d --f-max-hz 30 --frequencies-hz 10 20 30 --size-factors 1.2 0.9 0.7 0.57
 """
@@ -180,8 +180,8 @@ def _default_frequencies(f_max_hz: float) -> list[float]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--site", type=Path, default=Path(__file__).resolve().parent.parent / "sites" / "turin.toml",
-                        help="site file (default: sites/turin.toml)")
+    parser.add_argument("--site", type=Path, default=Path(__file__).resolve().parent.parent / "sites" / "turin_full_space.toml",
+                        help="site file (default: sites/turin_full_space.toml)")
     parser.add_argument("--model", choices=("fem3d", "fem2.5d"), default=None,
                         help="soil model studied (default: the site's [fem] model)")
     parser.add_argument("--f-max-hz", type=float, default=None,

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-TURIN = (REPO / "sites" / "turin.toml").read_text()  # the full space: one layer, the lining sensor
+TURIN = (REPO / "sites" / "turin_full_space.toml").read_text()  # the full space: one layer, the lining sensor
 
 
 def _script(name: str):
@@ -172,7 +172,7 @@ def _turin_frf(**change):
 
     from coupling import SoilFRF
 
-    soil = SoilFRF.from_netcdf(REPO / "results" / "turin" / "soil_frf.nc")
+    soil = SoilFRF.from_netcdf(REPO / "results" / "turin_full_space" / "soil_frf.nc")
     soil = SoilFRF(frequency_hz=soil.frequency_hz[::30], distance_m=soil.distance_m[:111],
                    invert_m_per_n=soil.invert_m_per_n[::30, :111])
     return dataclasses.replace(soil, **{k: f(getattr(soil, k)) for k, f in change.items()})

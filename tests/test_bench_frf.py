@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SITE = ROOT / "sites" / "turin.toml"
+SITE = ROOT / "sites" / "turin_full_space.toml"
 
 
 @pytest.fixture(scope="module")

@@ -28,7 +28,7 @@ A_TRUE = 4.0e-6
 
 
 def _site(folder: Path, *, sncf_a: float = 1.0e-6, seed: int = 1) -> Path:
-    text = (REPO / "sites" / "turin_surface.toml").read_text()
+    text = (REPO / "sites" / "turin.toml").read_text()
     text = text.replace("sample_rate_hz = 1024.0", "sample_rate_hz = 256.0")
     for old, new in (("sncf_a = 1.0e-6 ", f"sncf_a = {sncf_a!r} "), ("\nseed = 1", f"\nseed = {seed}")):
         assert old in text, old

@@ -26,7 +26,7 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 
 def test_two_runs_write_identical_bytes(tmp_path):
     site = tmp_path / "small.toml"
-    site.write_text((REPO / "sites" / "turin_surface.toml").read_text()
+    site.write_text((REPO / "sites" / "turin.toml").read_text()
                     .replace("sample_rate_hz = 1024.0", "sample_rate_hz = 256.0"))
     out = tmp_path / "out"
     argv = ["--site", str(site), "--out", str(out), *SMALL]

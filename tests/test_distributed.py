@@ -20,7 +20,7 @@ from coupling import sweep
 from coupling.distributed import dask_client, local_workers
 
 REPO = Path(__file__).resolve().parents[1]
-SITE = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+SITE = tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text())
 SITE["prediction"]["sample_rate_hz"] = 256.0
 
 _spec = importlib.util.spec_from_file_location("predict_site", REPO / "scripts" / "predict_site.py")
@@ -113,7 +113,7 @@ def test_the_base_soil_travels_once_per_worker(client, soil, tmp_path, monkeypat
 
 def test_main_job_sweep_on_a_local_cluster_matches_serial(tmp_path):
     site = tmp_path / "small.toml"
-    site.write_text((REPO / "sites" / "turin.toml").read_text().replace("sample_rate_hz = 1024.0",
+    site.write_text((REPO / "sites" / "turin_full_space.toml").read_text().replace("sample_rate_hz = 1024.0",
                                                                          "sample_rate_hz = 256.0"))
     small = ["--site", str(site), "--soil", "stokes", "--no-figures", "--sweep", "roughness.sncf_a=1e-6,4e-6",
              "--frequency-min-hz", "5", "--frequency-max-hz", "60", "--frequency-step-hz", "5",
@@ -162,7 +162,7 @@ def tiny_fem_site(*, sweep="reduced", reuse_iterations=0):
     without factorisation reuse unless asked: whether PARDISO reuses a factor depends on measured
     times (`fem.solvers.PardisoSolver`), so with reuse two runs agree to the GMRES tolerance only.
     """
-    site = copy.deepcopy(tomllib.loads((REPO / "sites" / "turin.toml").read_text()))
+    site = copy.deepcopy(tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text()))
     site["tunnel"].update(inner_radius_m=1.0, lining_thickness_m=0.5)
     site["model"].update(study_radial_m=1.5, study_length_m=2.0, absorbing_thickness_m=1.5)
     site["mesh"]["element_order"] = 1  # P1: the small test model (Turin itself uses P2)

@@ -27,7 +27,7 @@ from fem.fem25d.solvers import make_solver  # noqa: E402
 from fem.fem25d.wavenumbers import cosine_transform_weights, refine_for_transform, wavenumber_grid  # noqa: E402
 from mesh.section import SectionGeometry, build_section, uniform_size  # noqa: E402
 
-SITE = Path(__file__).resolve().parents[1] / "sites" / "turin.toml"
+SITE = Path(__file__).resolve().parents[1] / "sites" / "turin_full_space.toml"
 SOIL = Material("validation soil", 400.0, 0.3, 2000.0, 0.02)
 
 

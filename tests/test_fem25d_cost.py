@@ -18,7 +18,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def turin():
-    return SectionModel.from_site(load_site(REPO / "sites" / "turin_surface.toml"))
+    return SectionModel.from_site(load_site(REPO / "sites" / "turin.toml"))
 
 
 @pytest.mark.parametrize("upper_hz", [60.0, 300.0])

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def tiny_site():
     """Turin's file on a small tunnel (1 m radius, 2 m study area, 3 m long), 20-60 Hz in 2 bands."""
-    text = (ROOT / "sites" / "turin.toml").read_text()
+    text = (ROOT / "sites" / "turin_full_space.toml").read_text()
     for old, new in (("inner_radius_m = 3.4", "inner_radius_m = 1.0"),
                      ("element_order = 2 ", "element_order = 1 "), ("lining_thickness_m = 0.30", "lining_thickness_m = 0.5"),
                      ("study_radial_m = 5.0", "study_radial_m = 2.0"), ("study_length_m = 10.0", "study_length_m = 3.0"),

@@ -13,7 +13,7 @@ from scipy import special
 from coupling import lined_tunnel as lt
 from coupling.lined_tunnel import ElasticSolid, LinedTunnel, lined_tunnel_soil_frf, section_response
 
-SITE = Path(__file__).resolve().parents[1] / "sites" / "turin.toml"  # homogeneous full space
+SITE = Path(__file__).resolve().parents[1] / "sites" / "turin_full_space.toml"  # homogeneous full space
 SOIL = ElasticSolid(400.0, 0.3, 2000.0, 0.03)
 LINING = ElasticSolid.from_youngs(youngs_modulus_pa=30e9, poisson_ratio=0.2, density_kg_m3=2500.0, damping_ratio=0.03)
 TURIN = LinedTunnel(3.4, 0.3, LINING, SOIL, footprint_width_m=0.3, footprint_length_m=0.2)

@@ -21,7 +21,7 @@ SMALL = ["--soil", "stokes", "--frequency-min-hz", "5", "--frequency-max-hz", "1
 
 def _site(tmp_path) -> Path:
     # the paper's full space: one receiver, the lining sensor (the surface default is tests/test_surface.py)
-    text = (REPO / "sites" / "turin.toml").read_text()
+    text = (REPO / "sites" / "turin_full_space.toml").read_text()
     text = text.replace("sample_rate_hz = 1024.0", "sample_rate_hz = 256.0")
     path = tmp_path / "small.toml"
     path.write_text(text)
@@ -208,7 +208,7 @@ def test_auto_soil_uses_a_shipped_fem_dataset_only_when_its_hash_matches(tmp_pat
 
     sweep_module = pytest.importorskip("fem.sweep", reason="the FEM package is not importable")
     from fem.soil_model import request_key
-    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     site["name"] = f"pytest-shipped-{uuid.uuid4().hex[:8]}"
     folder = REPO / "results" / site["name"]
     soil = stokes_soil_frf([10.0, 20.0], [0.0, 20.0], shear_wave_speed_m_s=400.0,

@@ -272,7 +272,7 @@ def test_turin_default_at_60_hz(tmp_path):
     """The Turin site file's mesh for its first band (about 0.8M tetrahedra, a minute)."""
     import tomllib
     from pathlib import Path
-    site = tomllib.loads((Path(__file__).parents[1] / "sites" / "turin.toml").read_text())
+    site = tomllib.loads((Path(__file__).parents[1] / "sites" / "turin_full_space.toml").read_text())
     tm = mesh.build(mesh.TunnelDomain.from_site(site), 60.0,
                     settings=mesh.MeshSettings.from_site(site), band_min_hz=1.0,
                     cache_dir=tmp_path)

@@ -11,7 +11,7 @@ import pytest
 from fem.fem25d import Fem25dSettings
 
 REPO = Path(__file__).resolve().parents[1]
-SITE = REPO / "sites" / "turin.toml"
+SITE = REPO / "sites" / "turin_full_space.toml"
 spec = importlib.util.spec_from_file_location("mesh_convergence", REPO / "scripts" / "mesh_convergence.py")
 mesh_convergence = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(mesh_convergence)

@@ -13,7 +13,7 @@ from mesh.lining import bending_wavelength_m
 
 build_module = importlib.import_module("mesh.build")  # the module, not mesh.build()
 
-SITE = tomllib.loads((Path(__file__).parents[1] / "sites" / "turin.toml").read_text())
+SITE = tomllib.loads((Path(__file__).parents[1] / "sites" / "turin_full_space.toml").read_text())
 
 
 @pytest.fixture

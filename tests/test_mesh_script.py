@@ -13,14 +13,14 @@ SCRIPT = ROOT / "scripts" / "soil_frf.py"
 
 @pytest.fixture(scope="module")
 def tiny_site(tmp_path_factory):
-    text = (ROOT / "sites" / "turin.toml").read_text()
+    text = (ROOT / "sites" / "turin_full_space.toml").read_text()
     for old, new in (("inner_radius_m = 3.4", "inner_radius_m = 1.0"),
                      ("element_order = 2 ", "element_order = 1 "),
                      ("lining_thickness_m = 0.30", "lining_thickness_m = 0.5"),
                      ("study_radial_m = 5.0", "study_radial_m = 2.0"),
                      ("study_length_m = 10.0", "study_length_m = 3.0"),
                      ('absorbing_thickness_m = "auto"', "absorbing_thickness_m = 1.5"),
-                     ('name = "turin"', 'name = "tiny"')):
+                     ('name = "turin_full_space"', 'name = "tiny"')):
         assert old in text, old
         text = text.replace(old, new)
     path = tmp_path_factory.mktemp("site") / "tiny.toml"

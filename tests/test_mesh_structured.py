@@ -66,7 +66,7 @@ def test_where_the_rule_governs_the_spacing_is_the_bound_not_below_it():
     import tomllib
     from pathlib import Path
 
-    site = tomllib.loads((Path(__file__).resolve().parents[1] / "sites" / "turin.toml").read_text())
+    site = tomllib.loads((Path(__file__).resolve().parents[1] / "sites" / "turin_full_space.toml").read_text())
     site["mesh"]["soil_mesh"] = "structured"
     layout, rule = plan_tunnel(mesh.TunnelDomain.from_site(site), 300.0,
                                settings=mesh.MeshSettings.from_site(site), band_min_hz=151.0)

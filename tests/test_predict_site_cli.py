@@ -34,7 +34,7 @@ def test_help_explains():
 
 def test_analytic_soil_run(tmp_path):
     # the full space (Vs 400 m/s, one receiver): the Stokes soil's own distance grid below
-    done = _run("--site", REPO / "sites" / "turin.toml", "--out", tmp_path, "--soil", "stokes",
+    done = _run("--site", REPO / "sites" / "turin_full_space.toml", "--out", tmp_path, "--soil", "stokes",
                 "--frequency-min-hz", 20, "--frequency-max-hz", 60,
                 "--frequency-step-hz", 20, "--no-figures", "--quiet")
     assert done.returncode == 0, done.stderr
@@ -59,7 +59,7 @@ def test_analytic_soil_run(tmp_path):
 
 
 def test_frf_csv_run_matches_the_library(tmp_path):
-    site = CouplingSite.from_file(REPO / "sites" / "turin_surface.toml")
+    site = CouplingSite.from_file(REPO / "sites" / "turin.toml")
     frequency = np.array([5.0, 40.0, 110.0])
     soil = stokes_soil_frf(frequency, np.arange(0.0, 41.0, 1.0), shear_wave_speed_m_s=300.0,
                            poisson_ratio=0.33, density_kg_m3=1900.0, loss_factor=0.05,
@@ -94,7 +94,7 @@ def test_bad_frf_csv_is_reported(tmp_path, body, match):
 
 
 def test_bad_site_value_is_reported(tmp_path):
-    text = (REPO / "sites" / "turin_surface.toml").read_text().replace("speed_m_s = 10.0", "speed_m_s = -10.0")
+    text = (REPO / "sites" / "turin.toml").read_text().replace("speed_m_s = 10.0", "speed_m_s = -10.0")
     (tmp_path / "site.toml").write_text(text)
     done = _run("--site", tmp_path / "site.toml", "--out", tmp_path / "out", "--quiet",
                 "--frequency-max-hz", 2)
@@ -103,8 +103,8 @@ def test_bad_site_value_is_reported(tmp_path):
 
 
 def test_site_file_parses_into_the_coupling_dataclasses():
-    site = CouplingSite.from_file(REPO / "sites" / "turin_surface.toml")
-    assert site.name == "turin_surface" and site.operation.speed_m_s == 10.0
+    site = CouplingSite.from_file(REPO / "sites" / "turin.toml")
+    assert site.name == "turin" and site.operation.speed_m_s == 10.0
     assert site.train.cars == 2 and site.train.vehicle.car_body_mass_kg == 15600.0
     assert site.pads.pad_count == 40 and site.rail.second_moment_m4 == 2.035e-5
     assert site.prediction.response_sum == "incoherent"

@@ -84,7 +84,7 @@ def test_2p5d_sweep_killed_by_sigkill_resumes_per_band_to_the_uninterrupted_resu
 def _site():
     from coupling import load_site
 
-    return load_site(REPO / "sites" / "turin.toml")  # a 2.5D site (the default: soil_frf.py reads it)
+    return load_site(REPO / "sites" / "turin_full_space.toml")  # a 2.5D site (the default: soil_frf.py reads it)
 
 
 def _fake_frf(site, *, n_frequencies=None, site_hash=None):

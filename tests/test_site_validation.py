@@ -19,7 +19,7 @@ from fem.site_check import SiteError, check_site
 from mesh.estimate import estimate_tunnel_mesh
 
 REPO = Path(__file__).resolve().parents[1]
-TURIN = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+TURIN = tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text())
 TURIN["fem"].pop("model", None)  # the checks of the 3D model (the default), whatever the site file picks
 BIG = 1e15  # a memory limit that never binds, bytes
 
@@ -197,13 +197,13 @@ def test_main_job_checks_the_site_before_any_work(tmp_path, capsys):
     predict_site = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(predict_site)
     bad = tmp_path / "bad.toml"
-    bad.write_text((REPO / "sites" / "turin.toml").read_text().replace("y_m = -3.3467", "y_m = -3.0"))
+    bad.write_text((REPO / "sites" / "turin_full_space.toml").read_text().replace("y_m = -3.3467", "y_m = -3.0"))
     with pytest.raises(SystemExit):
         predict_site.main(["--site", str(bad), "--out", str(tmp_path / "out"), "--quiet"])
     assert "is inside the tunnel bore" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()  # nothing was computed or written
     site = tmp_path / "fem.toml"
-    text = (REPO / "sites" / "turin.toml").read_text().replace("frequency_max_hz = 300.0", "frequency_max_hz = 299.0")
+    text = (REPO / "sites" / "turin_full_space.toml").read_text().replace("frequency_max_hz = 300.0", "frequency_max_hz = 299.0")
     text = text.replace("element_order = 2", "element_order = 1")  # the P1 meshes of docs/mesh.md
     site.write_text(text.replace('model = "fem2.5d"', 'model = "fem3d"'))  # the 3D model's memory guard
     with pytest.raises(SystemExit):  # an FEM run that would not fit in 1.5 GB is refused up front

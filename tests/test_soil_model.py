@@ -13,7 +13,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _turin():
-    return tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    return tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text())
 
 
 def _small_25d():
@@ -50,17 +50,18 @@ def test_request_key_follows_what_changes_the_result():
     assert sm.request_key(faster) == key
 
 
-def test_shipped_turin_dataset_matches_the_site_file():
+@pytest.mark.parametrize("name", ["turin", "turin_full_space"])
+def test_shipped_turin_datasets_match_their_site_files(name):
+    """Both shipped datasets: the default (ground surface, building, surface line) and the paper's
+    full space. A site file edited without regenerating its dataset fails here, with the command."""
     from coupling.soil_frf import SoilFRF
 
-    # the default site, sites/turin.toml (the paper's full space; the ground-surface site
-    # sites/turin_surface.toml ships no dataset: its sweep takes hours on 2 cores)
-    shipped = SoilFRF.from_netcdf(REPO / "results" / "turin" / "soil_frf.nc")
+    shipped = SoilFRF.from_netcdf(REPO / "results" / name / "soil_frf.nc")
     assert shipped.attrs["model"] == "fem2.5d"
-    default = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
-    assert shipped.attrs["site_hash"] == sm.request_key(default), (
-        "results/turin/soil_frf.nc is stale: python scripts/soil_frf.py --site sites/turin.toml "
-        "--out results/turin/soil_frf.nc --single-precision")
+    site = tomllib.loads((REPO / "sites" / f"{name}.toml").read_text())
+    assert shipped.attrs["site_hash"] == sm.request_key(site), (
+        f"results/{name}/soil_frf.nc is stale: python scripts/soil_frf.py --site sites/{name}.toml "
+        f"--out results/{name}/soil_frf --single-precision")
     # The whole pad window (39 m between the outer pads) and 1-300 Hz.
     assert shipped.max_distance_m >= 39.0
     assert shipped.frequency_hz[0] == 1.0 and shipped.frequency_hz[-1] == 300.0
@@ -68,6 +69,7 @@ def test_shipped_turin_dataset_matches_the_site_file():
     h0 = abs(shipped.invert_at([10.0], [0.0])[0, 0])
     h10 = abs(shipped.invert_at([10.0], [10.0])[0, 0])
     assert 1e-10 < h0 < 1e-8 and h10 < 0.2 * h0
+    assert shipped.receiver_names[0] == site["receivers"][0]["name"]  # the report's lead receiver
 
 
 def test_2p5d_dataset_is_cached_and_a_corrupt_entry_recomputed(tmp_path, monkeypatch):

@@ -18,7 +18,7 @@ from fem.fem25d.model import Material, Receiver, SectionModel
 from fem.site_check import SiteError, check_site
 
 REPO = Path(__file__).resolve().parents[1]
-TURIN = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+TURIN = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
 
 
 def _turin():
@@ -110,7 +110,7 @@ def test_bad_half_space_sections_are_refused_with_the_key(change, message):
 
 def test_turin_default_and_full_space_pass_the_site_check():
     check_site(_turin())
-    check_site(tomllib.loads((REPO / "sites" / "turin.toml").read_text()))
+    check_site(tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text()))
 
 
 def test_the_3d_model_refuses_surface_receivers_and_a_surface_through_its_domain():

@@ -8,7 +8,7 @@ import pytest
 
 from coupling import sweep
 
-SITE = tomllib.loads((Path(__file__).parents[1] / "sites" / "turin.toml").read_text())
+SITE = tomllib.loads((Path(__file__).parents[1] / "sites" / "turin_full_space.toml").read_text())
 
 
 def test_parse_roughness_sweep_of_the_paper():

@@ -12,7 +12,7 @@ from coupling import CouplingSite, prediction, uncertainty
 from coupling.distributed import dask_client
 
 REPO = Path(__file__).resolve().parents[1]
-SITE = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+SITE = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
 SITE["prediction"]["sample_rate_hz"] = 256.0
 FREQUENCY_HZ = np.arange(5.0, 81.0, 5.0)
 
