@@ -22,9 +22,20 @@ Modes (each prints its figures and writes a CSV into ``--out``):
 ``--turin`` / ``--soft``
     The Turin default with the surface line out to 50 m (and, with ``--soft``, its top layer at
     Vs 150 m/s), 1-300 Hz: wall time and peak memory (of this process and of the Dask workers).
+``--pencil``
+    The reduced model's evaluation through the eigen-decomposition of its quadratic pencil
+    against batched dense solves, in one run on the same frequencies (``--frequencies``, default
+    100,101,102) of the Turin surface site, in this process: CPU time of each and the largest
+    difference of the results (they should agree to round-off).
+``--basis-sizes 160,320``
+    The reduced basis' largest size (a full basis restarts empty), in one run on the same
+    frequencies (``--frequencies``, default 61-80 Hz) of the Turin surface site: CPU time and
+    factorisations per frequency for each size.
 
     python scripts/bench_surface.py --validate --out results/surface
     python scripts/bench_surface.py --turin --soft --out /tmp/bench_surface
+    python scripts/bench_surface.py --pencil --frequencies 100,101,102
+    python scripts/bench_surface.py --basis-sizes 160,320
 """
 
 from __future__ import annotations
@@ -212,6 +223,71 @@ def cost(soft: bool, out: Path, workers: int) -> dict:
     return {"wall_s": wall, "peak_gib": peak, "total_gib": total}
 
 
+def pencil(frequencies) -> None:
+    """CPU time of the sweep with the pencil evaluation against batched dense solves (one run)."""
+    from fem._threads import limited_threads
+    from fem.fem25d import reduced
+
+    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+    model = SectionModel.from_site(site)
+    settings = Fem25dSettings(distance_step_m=float(site["fem"]["distance_step_m"]))
+    pencil_solutions = reduced.ReducedBasis._reduced_solutions
+
+    def dense_solutions(self, k, omega):
+        m = self.size
+        r = self._reduced[:, :m, :m]
+        system = (r[0] - omega**2 * r[3])[None] + k[:, None, None] * r[1][None] + (k * k)[:, None, None] * r[2][None]
+        return np.linalg.solve(system, np.broadcast_to(self._Vg[:m], (k.size, m))[..., None])[..., 0]
+
+    results, seconds = {}, {}
+    try:
+        for name, evaluate in (("pencil", pencil_solutions), ("dense", dense_solutions)):
+            reduced.ReducedBasis._reduced_solutions = evaluate
+            start = time.process_time()
+            with limited_threads(1):
+                results[name] = compute_section_frf(model, np.asarray(frequencies), settings=settings, progress=False)
+            seconds[name] = time.process_time() - start
+    finally:
+        reduced.ReducedBasis._reduced_solutions = pencil_solutions
+    a, b = results["pencil"], results["dense"]
+    invert = np.abs(a.invert_m_per_n - b.invert_m_per_n).max() / np.abs(b.invert_m_per_n).max()
+    level = np.abs(b.receiver_m_per_n)
+    shown = level > 1e-5 * level.max(axis=2, keepdims=True)
+    receivers = (np.abs(a.receiver_m_per_n - b.receiver_m_per_n)[shown] / level[shown]).max()
+    print(f"pencil evaluation, Turin surface site, {', '.join(f'{f:g}' for f in frequencies)} Hz: "
+          f"wavenumbers {a.stats['wavenumbers'].tolist()}, factorisations {a.stats['solves'].tolist()}")
+    print(f"  CPU: pencil {seconds['pencil']:.1f} s, dense {seconds['dense']:.1f} s, "
+          f"ratio {seconds['pencil'] / seconds['dense']:.2f}")
+    print(f"  largest difference: invert {invert:.1e} of its largest value, receivers {receivers:.1e} of their own level")
+
+
+def basis_sizes(frequencies, sizes) -> None:
+    """The reduced basis' largest size (``reduced_max_size``; a full basis restarts empty): CPU
+    time and factorisations of the same frequencies with each size, in one run."""
+    from fem._threads import limited_threads
+
+    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+    model = SectionModel.from_site(site)
+    results, seconds = {}, {}
+    for size in sizes:
+        settings = Fem25dSettings(distance_step_m=float(site["fem"]["distance_step_m"]), reduced_max_size=size)
+        start = time.process_time()
+        with limited_threads(1):
+            results[size] = compute_section_frf(model, np.asarray(frequencies), settings=settings, progress=False)
+        seconds[size] = time.process_time() - start
+        solves = results[size].stats["solves"]
+        print(f"reduced_max_size {size}: CPU {seconds[size]:.1f} s, {int(solves.sum())} factorisations, "
+              f"per frequency {solves.tolist()}", flush=True)
+    first = sizes[0]
+    for size in sizes[1:]:
+        a, b = results[size], results[first]
+        level = np.abs(b.receiver_m_per_n)
+        shown = level > 1e-5 * level.max(axis=2, keepdims=True)
+        receivers = np.median(np.abs(a.receiver_m_per_n - b.receiver_m_per_n)[shown] / level[shown])
+        print(f"  {size} against {first}: CPU ratio {seconds[size] / seconds[first]:.2f}, median difference of "
+              f"the receivers {receivers:.1e} of their own level")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -220,6 +296,10 @@ def main(argv=None) -> int:
     parser.add_argument("--limits", action="store_true", help="depth -> full space; margin and PML doubled")
     parser.add_argument("--turin", action="store_true", help="cost of Turin with the surface line to 50 m")
     parser.add_argument("--soft", action="store_true", help="cost of Turin with a Vs 150 m/s top layer")
+    parser.add_argument("--basis-sizes", type=str, default=None,
+                        help="comma-separated reduced_max_size values to compare (CPU time, factorisations)")
+    parser.add_argument("--pencil", action="store_true",
+                        help="the reduced model's pencil evaluation against dense solves (CPU time, differences)")
     parser.add_argument("--frequencies", type=str, default=None,
                         help="comma-separated frequencies (Hz) of the validation, default "
                              + ",".join(f"{f:g}" for f in VALIDATION_FREQUENCIES_HZ))
@@ -229,8 +309,8 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.WARNING)
     frequencies = (VALIDATION_FREQUENCIES_HZ if args.frequencies is None
                    else tuple(float(f) for f in args.frequencies.split(",")))
-    if not any((args.validate, args.two_layer, args.limits, args.turin, args.soft)):
-        parser.error("choose at least one of --validate, --two-layer, --limits, --turin, --soft")
+    if not any((args.validate, args.two_layer, args.limits, args.turin, args.soft, args.pencil, args.basis_sizes)):
+        parser.error("choose at least one of --validate, --two-layer, --limits, --turin, --soft, --pencil, --basis-sizes")
     if args.validate:
         validate([(None, 400.0, 0.3, 2000.0, 0.02)], "homogeneous half-space", args.out, frequencies)
     if args.two_layer:
@@ -242,6 +322,11 @@ def main(argv=None) -> int:
         cost(False, args.out, args.workers)
     if args.soft:
         cost(True, args.out, args.workers)
+    if args.pencil:
+        pencil(frequencies if args.frequencies is not None else (100.0, 101.0, 102.0))
+    if args.basis_sizes:
+        basis_sizes(frequencies if args.frequencies is not None else tuple(np.arange(61.0, 81.0)),
+                    [int(n) for n in args.basis_sizes.split(",")])
     return 0
 
 
