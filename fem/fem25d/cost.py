@@ -17,7 +17,15 @@ thread):
   largest band of 25,327 unknowns; the estimate gives 0.69 GB);
 * time per frequency: ``(n / REFERENCE_DOFS)^1.2`` times `SECONDS_PER_FREQUENCY` (the exponent
   from the convergence study: 2.3 s at 13,713 unknowns, 55 s at 195,686); 1.6 s makes the full
-  Turin sweep 300 s on two workers, within the 249-351 s measured (docs/fem25d.md, load 4-7).
+  Turin sweep 300 s on two workers, within the 249-351 s measured (docs/fem25d.md, load 4-7);
+* receivers far from the load need more factorisations per frequency (the reduced basis follows
+  their phase, `docs/fem25d.md` "Cost with surface receivers"): the time is multiplied by
+  ``1 + FAR_FIELD_FACTOR * r / lambda_S``, ``r`` the largest in-section distance from the load to a
+  receiver and ``lambda_S`` the slowest soil's S wavelength at the band's upper frequency.
+  `FAR_FIELD_FACTOR` = 0.045 reproduces the Turin surface sweep's two top bands (1869 s and
+  1619 s for 30 frequencies at 136,744 and 112,310 unknowns, receivers 26.2 m from the load,
+  ``r / lambda_S`` = 39 and 35; the full-space formula gave 2.5x and 2.7x less); for the invert
+  sensor of the full space (0.6 m away) the factor is 1.01.
 
 These are estimates for planning and refusing, not promises: the shared machine's load moves
 the times by a factor of two.
@@ -40,6 +48,7 @@ BYTES_PER_DOF = 15e3
 REFERENCE_DOFS = 13_713
 SECONDS_PER_FREQUENCY = 1.6
 TIME_EXPONENT = 1.2
+FAR_FIELD_FACTOR = 0.045
 #: Grid points per side of the integration of the triangle density.
 _GRID = 100
 
@@ -115,10 +124,16 @@ def band_dofs(model, settings, upper_hz: float) -> int:
 
 def estimate_sweep(model, frequency_hz, settings, *, workers: int = 1) -> SweepCost:
     """Estimate every band of a sweep (`fem.fem25d.settings.Fem25dSettings.bands`)."""
+    from .frf import section_geometry
+
+    load_x, load_y = section_geometry(model, settings).load_point_m
+    reach = max([math.hypot(abs(r.x_m) - load_x, r.y_m - load_y) for r in model.receivers], default=0.0)
+    slowest = min(m.shear_wave_speed_m_s for m in model.layers)
     bands = []
     for lower, upper, indices in settings.bands(np.asarray(frequency_hz, dtype=float)):
         dofs = band_dofs(model, settings, upper)
-        per_frequency = SECONDS_PER_FREQUENCY * (dofs / REFERENCE_DOFS) ** TIME_EXPONENT
+        far_field = 1.0 + FAR_FIELD_FACTOR * reach * upper / slowest
+        per_frequency = SECONDS_PER_FREQUENCY * (dofs / REFERENCE_DOFS) ** TIME_EXPONENT * far_field
         bands.append(BandCost(lower, upper, int(indices.size), dofs, BASE_BYTES + BYTES_PER_DOF * dofs,
                               per_frequency * indices.size))
     return SweepCost(tuple(bands), workers)
