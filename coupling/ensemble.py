@@ -176,23 +176,33 @@ def _chunk(setup: EnsembleSetup, seeds: Sequence[int], assess: bool = True) -> d
                                                       derivatives=(1, 2)).transpose(1, 0, 2)
     fs = setup.settings.sample_rate_hz
     content = setup.content_range_hz
-    rows, bands, names = [], [], list(SCALARS)
-    for v, a in zip(velocity, acceleration):
-        # the metrics of `metrics.vibration_metrics` that the ensemble reports, without its
-        # spectra and running band maxima (an inverse FFT per band: the cost of a passage)
-        slow = _metrics.running_rms(v, fs, time_constant_s=_metrics.SLOW_TIME_CONSTANT_S)
-        fast = _metrics.running_rms(v, fs, time_constant_s=_metrics.FAST_TIME_CONSTANT_S)
-        summary = dict(zip(SCALARS, (1e3 * np.max(np.abs(v)), 1e3 * np.sqrt(np.mean(v * v)),
-                                     1e3 * slow.max(), 1e3 * fast.max())))
-        if assessed is not None:
-            summary.update(_assessment.receiver_metrics(
+    # the metrics of `metrics.vibration_metrics` that the ensemble reports, for all passages of
+    # the chunk at once (without its spectra and running band maxima: an inverse FFT per band)
+    slow = _metrics._running_mean_square(velocity, fs, _metrics.SLOW_TIME_CONSTANT_S)
+    fast = _metrics._running_mean_square(velocity, fs, _metrics.FAST_TIME_CONSTANT_S)
+    columns = [1e3 * np.max(np.abs(velocity), axis=-1),
+               1e3 * np.sqrt(np.mean(velocity * velocity, axis=-1)),
+               1e3 * np.sqrt(slow.max(axis=-1)), 1e3 * np.sqrt(fast.max(axis=-1))]
+    table = _metrics.band_levels(velocity[0], fs, content_range_hz=content)
+    n = velocity.shape[-1]
+    cells = _metrics.band_cell_weights(np.fft.rfftfreq(n, d=1.0 / fs), fs / n, table.lower_hz,
+                                       table.upper_hz)
+    bands = np.where(table.resolved,
+                     _metrics.record_band_mean_square(np.fft.rfft(velocity, axis=-1), n, cells),
+                     np.nan)
+    names = list(SCALARS)
+    rows = np.column_stack(columns)
+    if assessed is not None:
+        extra = []
+        for v, a in zip(velocity, acceleration):
+            summary = _assessment.receiver_metrics(
                 setup.receiver, v, fs, assessed.settings, transfer=assessed.transfer,
-                acceleration_m_s2=a, content_range_hz=setup.content_range_hz).summary())
-        names = list(summary)
-        rows.append(list(summary.values()))
-        bands.append(_metrics.band_levels(v, fs, content_range_hz=content).rms_m_s ** 2)
-    return {"velocity_m_s": velocity, "names": names, "scalars": np.array(rows),
-            "band_mean_square_m2_s2": np.array(bands)}
+                acceleration_m_s2=a, content_range_hz=content).summary()
+            extra.append(list(summary.values()))
+        names += list(summary)
+        rows = np.column_stack([rows, np.array(extra)])
+    return {"velocity_m_s": velocity, "names": names, "scalars": rows,
+            "band_mean_square_m2_s2": bands}
 
 
 def expected_band_mean_square(setup: EnsembleSetup, lower_hz, upper_hz) -> np.ndarray:

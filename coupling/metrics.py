@@ -166,6 +166,25 @@ def _cell_weights(frequency_hz: np.ndarray, df_hz: float, lower_hz: float,
     return w
 
 
+def band_cell_weights(frequency_hz: np.ndarray, df_hz: float, lower_hz, upper_hz) -> np.ndarray:
+    """`_cell_weights` of every band, shape (nb, nbins): one row per band edge pair."""
+    return np.array([_cell_weights(frequency_hz, df_hz, a, b) for a, b in zip(lower_hz, upper_hz)])
+
+
+def record_band_mean_square(spectrum, n: int, cells: np.ndarray) -> np.ndarray:
+    """Band mean squares over the whole record from its rfft (last axis), m^2/s^2.
+
+    ``spectrum`` of shape (..., nbins) of records of ``n`` samples, ``cells`` the band cell
+    weights (`band_cell_weights`); returns shape (..., nb). The one-sided power of each bin
+    (Parseval: the sum over all bins is the mean square), shared among the bands by ``cells``.
+    """
+    power = 2.0 * np.abs(spectrum) ** 2 / n ** 2
+    power[..., 0] /= 2.0
+    if n % 2 == 0:
+        power[..., -1] /= 2.0
+    return power @ cells.T
+
+
 def _check_content_range(content_range_hz) -> tuple[float, float] | None:
     if content_range_hz is None:
         return None
@@ -268,14 +287,9 @@ def band_levels(velocity_m_s, sample_rate_hz: float, *, f_low_hz: float = 1.0,
         complete = (lower >= lo * (1 - 1e-9)) & (upper <= hi * (1 + 1e-9))
         resolved &= (upper > lo) & (lower < hi)
     span = None
+    cells = band_cell_weights(f, df, lower, upper)  # (nb, nbins)
     if averaging == "record":
-        # one-sided power of each bin (Parseval: sum over all bins = mean square)
-        power = 2.0 * np.abs(spectrum) ** 2 / n ** 2
-        power[0] /= 2.0
-        if n % 2 == 0:
-            power[-1] /= 2.0
-        mean_square = np.array([np.dot(_cell_weights(f, df, a, b), power)
-                                for a, b in zip(lower, upper)])
+        mean_square = record_band_mean_square(spectrum, n, cells)
         span, time_s = (0.0, duration), duration
     else:
         if averaging == "passage":
@@ -287,14 +301,12 @@ def band_levels(velocity_m_s, sample_rate_hz: float, *, f_low_hz: float = 1.0,
             time_s = (stop - start) / sample_rate_hz
         else:
             time_s = SLOW_TIME_CONSTANT_S if averaging == "max_slow" else FAST_TIME_CONSTANT_S
-        mean_square = np.empty(nominal.size)
-        for b, (a, c) in enumerate(zip(lower, upper)):
-            band = np.fft.irfft(np.sqrt(_cell_weights(f, df, a, c)) * spectrum, n)
-            if averaging == "passage":
-                mean_square[b] = np.mean(band[start:stop] ** 2)
-            else:
-                mean_square[b] = running_rms(band, sample_rate_hz,
-                                             time_constant_s=time_s).max() ** 2
+        # every band signal in one inverse FFT of the (bands, bins) array
+        bands = np.fft.irfft(np.sqrt(cells) * spectrum, n, axis=-1)
+        if averaging == "passage":
+            mean_square = np.mean(bands[:, start:stop] ** 2, axis=-1)
+        else:
+            mean_square = _running_mean_square(bands, sample_rate_hz, time_s).max(axis=-1)
     rms = np.where(resolved, np.sqrt(mean_square), np.nan)
     with np.errstate(divide="ignore"):
         level_db = 20 * np.log10(rms / REFERENCE_VELOCITY_DB_M_S)
@@ -338,9 +350,14 @@ def running_rms(velocity_m_s, sample_rate_hz: float, *,
     v = _check_record(velocity_m_s, sample_rate_hz)
     if not (np.isfinite(time_constant_s) and time_constant_s > 0):
         raise ValueError(f"time_constant_s must be finite and > 0 s, got {time_constant_s!r}")
+    return np.sqrt(_running_mean_square(v, sample_rate_hz, time_constant_s))
+
+
+def _running_mean_square(records: np.ndarray, sample_rate_hz: float,
+                         time_constant_s: float) -> np.ndarray:
+    """The recursion of `running_rms` (its square) along the last axis of ``records``."""
     a = np.exp(-1.0 / (sample_rate_hz * time_constant_s))
-    mean_square = scipy.signal.lfilter([1.0 - a], [1.0, -a], v * v)
-    return np.sqrt(mean_square)
+    return scipy.signal.lfilter([1.0 - a], [1.0, -a], records * records, axis=-1)
 
 
 def amplitude_spectrum(velocity_m_s, sample_rate_hz: float):

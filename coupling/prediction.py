@@ -231,8 +231,17 @@ def passage_at(coupled: CoupledResult, roughness_psd: Callable, settings, receiv
         A receiver of the soil dataset, or ``"invert"``.
     progress : bool, default: False
     """
-    t, spectra = passage_table(coupled, settings, receiver, progress=progress)
-    return timehistory.synthesise_passage(spectra, roughness_psd, settings, t, progress=progress)
+    return passages_at(coupled, roughness_psd, settings, [receiver], progress=progress)[receiver]
+
+
+def passages_at(coupled: CoupledResult, roughness_psd: Callable, settings,
+                receivers: Sequence[str], *, progress: bool = False) -> dict:
+    """`passage_at` at several receivers, composed together: one pass over the samples for all
+    of them (`timehistory.synthesise_passages`). Returns ``{receiver: Passage}``."""
+    tables = [passage_table(coupled, settings, name, progress=progress) for name in receivers]
+    passages = timehistory.synthesise_passages([spectra for _, spectra in tables], roughness_psd,
+                                               settings, tables[0][0], progress=progress)
+    return dict(zip(receivers, passages))
 
 
 def predict(site: dict | str | os.PathLike, soil: SoilFRF, *, base_dir=".", frequency_hz=None,
@@ -293,14 +302,14 @@ def predict(site: dict | str | os.PathLike, soil: SoilFRF, *, base_dir=".", freq
                                 speed_m_s=speed, progress=progress)
         g_d = coupling.roughness.psd_m2_hz(frequency, speed)
         psd_fn = functools.partial(coupling.roughness.psd_m2_hz, speed_m_s=speed)
-        psds, passages, results = {}, {}, {}
+        psds, results = {}, {}
         for name in receivers:
             for kind in timehistory.RESPONSE_SUMS:
                 psds[name, kind] = coupled.displacement_psd_m2_hz(
                     g_d, None if name == INVERT else name, options.receiver_distance_m,
                     response_sum=kind)
-            passage = passage_at(coupled, psd_fn, settings, name, progress=progress)
-            passages[name] = passage
+        passages = passages_at(coupled, psd_fn, settings, receivers, progress=progress)
+        for name, passage in passages.items():
             results[name] = _metrics.vibration_metrics(
                 passage.velocity_m_s, settings.sample_rate_hz,
                 content_range_hz=(passage.frequency_hz[0], passage.frequency_hz[-1]))
