@@ -9,7 +9,8 @@ Speed: the main job draws nine figures, and matplotlib's ``bbox_inches="tight"``
 twice (one full draw to measure, one to write), with tick-label extents measured on every pass.
 The figures here have fixed margins instead (`_figure`), and legends have fixed places (the
 ``"best"`` search tests every line point against every place), log-axis tick labels are plain
-text (no mathtext) and many-decade axes carry fewer ticks. Measured with
+text (no mathtext) and many-decade axes carry fewer ticks. The ensemble, distance and section
+figures are bare `matplotlib.figure.Figure` objects too (pyplot kept every figure open). Measured with
 `scripts/bench_main_job.py` on the shared machine at load 17: the Turin main job's ten figures
 took 25.3 s before and 9.7 s after (8-11 s against 31-36 s in earlier pairs of runs). The PNGs carry no software
 version (``metadata={"Software": None}``), so a run rewrites the same bytes whatever the
@@ -27,15 +28,6 @@ import numpy as np
 from ._atomic import atomic_path
 
 logger = logging.getLogger(__name__)
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _figure(figsize, *, left=0.12, right=0.97, bottom=0.11, top=0.91, hspace=0.12, **subplots):
@@ -339,9 +331,8 @@ def plot_envelope(path, time_s, percentiles_m_s, *, labels: Sequence[str], title
     example : (label, velocity_m_s), optional
         One realisation drawn underneath.
     """
-    plt = _pyplot()
     low, mid, high = (1e3 * np.asarray(p) for p in percentiles_m_s)
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig, ax = _figure((9, 4))
     if example is not None:
         ax.plot(time_s, 1e3 * np.asarray(example[1]), lw=0.4, color="0.6", label=example[0])
     ax.fill_between(time_s, low, high, alpha=0.35, color="C0", lw=0,
@@ -351,7 +342,7 @@ def plot_envelope(path, time_s, percentiles_m_s, *, labels: Sequence[str], title
     ax.set_ylabel("velocity (mm/s)")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="upper right")
     return _save(fig, path)
 
 
@@ -369,11 +360,10 @@ def plot_band_spread(path, nominal_hz, percentiles_db, *, labels: Sequence[str],
     lines : mapping of label to ndarray, shape (nb,), optional
         Further levels drawn as markers and lines (expected level, a measurement).
     """
-    plt = _pyplot()
     nominal = np.asarray(nominal_hz)
     low, mid, high = (np.asarray(p, dtype=float) for p in percentiles_db)
     x = np.arange(nominal.size)
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    fig, ax = _figure((9, 4.5))
     ax.fill_between(x, low, high, step="mid", alpha=0.35, color="C0", lw=0,
                     label=f"{labels[0]} to {labels[2]}")
     ax.step(x, mid, where="mid", color="C0", label=labels[1])
@@ -387,7 +377,7 @@ def plot_band_spread(path, nominal_hz, percentiles_db, *, labels: Sequence[str],
     if finite.size:  # as plot_band_levels: 80 dB below the highest median at most
         ax.set_ylim(max(finite.min() - 10, finite.max() - 80), finite.max() + 10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="lower left")
     return _save(fig, path)
 
 
@@ -411,8 +401,7 @@ def plot_level_vs_distance(path, offset_m, series: Mapping[str, np.ndarray], *, 
     reference : mapping of label to float, optional
         Levels drawn as horizontal dashed lines (e.g. the invert sensor's), dB.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = _figure((7, 4.5))
     x = np.asarray(offset_m, dtype=float)
     for label, values in series.items():
         line, = ax.plot(x, np.asarray(values, dtype=float), marker="o", ms=3, label=label)
@@ -454,7 +443,6 @@ def plot_section_map(path, points_xy_m, level_db, *, title: str, surface_y_m: fl
         Receivers to mark and name.
     colorbar_label : str
     """
-    plt = _pyplot()
     import matplotlib.tri as mtri
     from matplotlib.patches import Annulus
 
@@ -463,7 +451,7 @@ def plot_section_map(path, points_xy_m, level_db, *, title: str, surface_y_m: fl
     x = np.concatenate([xy[:, 0], -xy[:, 0]])
     y = np.concatenate([xy[:, 1], xy[:, 1]])
     z = np.concatenate([level, level])
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    fig, ax = _figure((9, 4.5))
     finite = np.isfinite(z)
     unique = np.unique(np.round(np.c_[x, y][finite], 6), axis=0)
     scatter = None
