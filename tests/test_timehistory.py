@@ -150,6 +150,52 @@ def test_compose_basis_path_equals_the_plain_callable():
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * np.abs(slow).max())
 
 
+@pytest.mark.parametrize("response_sum", ["incoherent", "coherent"])
+def test_receivers_and_realisations_composed_together_equal_the_direct_sum(response_sum):
+    """The batched paths of compose() are rearrangements of the same sum: receivers composed
+    together (one product per offset interval), realisations composed together (one product
+    over the harmonics), samples in any order, all equal the plain block-by-block evaluation
+    of each receiver and seed."""
+    f = np.array([3.0, 7.5, 19.0, 33.0])
+    offsets = np.arange(-6.0, 6.0 + 1e-9, 0.05)
+    forces = np.array([[1.0, 0.5], [0.8, 1.2], [1.0, 1.0], [0.3, 0.9]]) * np.exp(0.4j)
+    spectra = [th.pad_response_spectra(np.array([2.0, 12.0, 25.0, 40.0]), [-0.5, 0.5],
+                                       forces * scale, winkler_receptance, offsets,
+                                       response_sum=response_sum) for scale in (1.0, 0.3j + 0.2)]
+    tables = th.amplitudes(spectra, lambda x: np.full_like(x, 1e-8), f, 0.25)
+    plain = [lambda freq, x, order=0, a=a: a(freq, x, order=order) for a in tables]
+    t = np.arange(-400, 400) / 256.0
+    x = -12.0 * t + 0.3
+    kwargs = dict(derivatives=(0, 1, 2), offset_rate_m_s=-12.0)
+    phases = np.array([[0.1, 2.0, 4.0, 5.5], [1.0, 0.2, 3.3, 0.7], [2.2, 1.1, 0.0, 6.0]])
+    together = th.compose(t, x, f, tables, phases[0], **kwargs)  # (receivers, nd, nt)
+    seeds = th.compose(t, x, f, tables[1], phases, **kwargs)  # (seeds, nd, nt)
+    shuffled = np.random.default_rng(3).permutation(t.size)
+    out_of_order = th.compose(t[shuffled], x[shuffled], f, tables, phases[0], **kwargs)
+    for r in range(2):
+        direct = th.compose(t, x, f, plain[r], phases, **kwargs)
+        scale = np.abs(direct).max()
+        np.testing.assert_allclose(together[r], direct[0], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(out_of_order[r], direct[0][:, shuffled], rtol=0,
+                                   atol=1e-12 * scale)
+        if r == 1:
+            np.testing.assert_allclose(seeds, direct, rtol=0, atol=1e-12 * scale)
+    settings = th.PassageSettings(speed_m_s=12.0, sample_rate_hz=256.0, seed=2,
+                                  response_sum=response_sum)
+    time_s, _ = th.passage_window([-0.5, 0.5], 5.0, settings)
+    psd = lambda x: np.full_like(x, 1e-9)  # noqa: E731
+    passages = th.synthesise_passages(spectra, psd, settings, time_s)
+    for s, p in zip(spectra, passages):
+        alone = th.synthesise_passage(s, psd, settings, time_s)
+        for name in ("displacement_m", "velocity_m_s", "acceleration_m_s2"):
+            a, b = getattr(p, name), getattr(alone, name)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+    with pytest.raises(ValueError, match="share offset_m"):
+        th.amplitudes([spectra[0], th.ResponseSpectra(spectra[0].frequency_hz, offsets[:-1],
+                                                      response_sum, spectra[0].values[:, :-1])],
+                      psd, f, 0.25)
+
+
 def test_incoherent_passage_velocity_is_the_derivative_of_its_displacement():
     """Incoherent sum (A = sqrt(P), no phase across positions), two pads: the velocity and
     acceleration of a passage equal the fourth-order central differences of its displacement and
