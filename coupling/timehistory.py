@@ -527,14 +527,24 @@ def amplitudes(spectra: Sequence[ResponseSpectra], roughness_psd: Callable, freq
     step = first.offset_m[1] - first.offset_m[0]
     dtype = complex if first.response_sum == "coherent" else float
     stack = np.empty((first.offset_m.size, 2 * len(spectra), harmonics.size), dtype=dtype)
-    for i, s in enumerate(spectra):
-        rows = _interp_frequency(s.frequency_hz, s.values, harmonics)  # (nx, nk)
-        if s.response_sum == "coherent":
-            stack[:, 2 * i] = scale * rows
-        else:
-            stack[:, 2 * i] = scale * np.sqrt(np.maximum(rows, 0.0))
+
+    def build(i: int) -> None:
+        rows = _interp_frequency(spectra[i].frequency_hz, spectra[i].values, harmonics)
+        if dtype is float:
+            np.sqrt(np.maximum(rows, 0.0, out=rows), out=rows)
+        np.multiply(scale, rows, out=stack[:, 2 * i])
         del rows
         stack[:, 2 * i + 1] = _spline_moments(stack[:, 2 * i], step)
+
+    if len(spectra) == 1:
+        build(0)
+    else:  # receivers side by side on the cores (numpy and LAPACK release the GIL)
+        from concurrent.futures import ThreadPoolExecutor
+
+        from .distributed import local_workers
+
+        with ThreadPoolExecutor(max_workers=min(len(spectra), local_workers())) as pool:
+            list(pool.map(build, range(len(spectra))))
     return [_evaluator(SplineTables(harmonics, float(first.offset_m[0]), float(step), stack, i))
             for i in range(len(spectra))]
 
@@ -621,7 +631,9 @@ def _spline_moments(values: np.ndarray, step: float) -> np.ndarray:
     moments = np.zeros_like(values)
     if n < 3:
         return moments
-    rhs = (values[2:] - 2.0 * values[1:-1] + values[:-2]) * (6.0 / step ** 2)
+    rhs = values[2:] - 2.0 * values[1:-1]  # (y_{j+1} - 2 y_j) + y_{j-1}, in place
+    rhs += values[:-2]
+    rhs *= 6.0 / step ** 2
     bands = np.empty((2, n - 2))  # upper form of the symmetric positive definite [1 4 1]
     bands[0], bands[1] = 1.0, 4.0
     moments[1:-1] = scipy.linalg.solveh_banded(bands, rhs.reshape(n - 2, -1), overwrite_b=True,
@@ -638,7 +650,10 @@ def _interp_frequency(grid_hz: np.ndarray, table: np.ndarray, frequency_hz) -> n
     i = np.clip(np.searchsorted(grid_hz, f, side="right") - 1, 0, grid_hz.size - 2)
     w = np.clip((f - grid_hz[i]) / (grid_hz[i + 1] - grid_hz[i]), 0.0, 1.0)
     columns = table.T  # (nx, nf): each offset's spectrum, gathered at the harmonics
-    return (1 - w) * columns[:, i] + w * columns[:, i + 1]
+    rows = columns[:, i]
+    rows *= 1 - w  # (1 - w) a + w b, in place
+    rows += w * columns[:, i + 1]
+    return rows
 
 
 def pad_response_spectra(frequency_hz, pad_position_m, pad_force_per_roughness,
