@@ -50,8 +50,8 @@ from .prediction import _write_csv as write_csv
 logger = logging.getLogger(__name__)
 
 #: Seeds composed together in one task (same chunks serially and on Dask: same numbers); the
-#: amplitude evaluation, shared by the chunk, dominates the cost of a chunk (Turin: 32 seeds cost
-#: 1.1 times one seed).
+#: spline evaluation is shared by the chunk and its seeds are one matrix product (Turin,
+#: `scripts/bench_passage.py`: 50 seeds with velocity and acceleration 7.5 s, one passage 1.2 s).
 CHUNK_SEEDS = 50
 #: Percentiles reported over passages, %.
 PERCENTILES = (5.0, 50.0, 95.0)
