@@ -18,7 +18,7 @@ Example
 -------
     python scripts/bench_main_job.py
     python scripts/bench_main_job.py --profile 25
-    python scripts/bench_main_job.py --site sites/turin_surface.toml --soil FRF.nc --baseline main
+    python scripts/bench_main_job.py --site sites/turin_full_space.toml --soil results/turin_full_space/soil_frf.nc --baseline main
 """
 
 from __future__ import annotations

@@ -160,7 +160,7 @@ def limits(out: Path) -> None:
     """(a) invert FRFs as the depth grows, against the full space; (b) surface FRFs with the margin
     and the PML doubled."""
     material = Material("soil", 400.0, 0.3, 2000.0, 0.02)
-    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text())
     tunnel = SectionModel.from_site(site)
     frequencies = [10.0, 40.0]
     settings = Fem25dSettings(band_upper_edges_hz=tuple(frequencies), max_distance_m=20.0, distance_step_m=1.0)
@@ -187,7 +187,7 @@ def limits(out: Path) -> None:
 
 
 def _turin(soft: bool, x_to_m: float = 50.0) -> dict:
-    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     for entry in site["receivers"]:
         if "x_to_m" in entry:
             entry["x_to_m"] = x_to_m
@@ -228,7 +228,7 @@ def pencil(frequencies) -> None:
     from fem._threads import limited_threads
     from fem.fem25d import reduced
 
-    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     model = SectionModel.from_site(site)
     settings = Fem25dSettings(distance_step_m=float(site["fem"]["distance_step_m"]))
     pencil_solutions = reduced.ReducedBasis._reduced_solutions
@@ -266,7 +266,7 @@ def basis_sizes(frequencies, sizes) -> None:
     time and factorisations of the same frequencies with each size, in one run."""
     from fem._threads import limited_threads
 
-    site = tomllib.loads((REPO / "sites" / "turin_surface.toml").read_text())
+    site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     model = SectionModel.from_site(site)
     results, seconds = {}, {}
     for size in sizes:
