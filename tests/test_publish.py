@@ -18,7 +18,7 @@ from coupling._atomic import MANIFEST, staged_folder, write_manifest
 REPO = Path(__file__).resolve().parent.parent
 SCRIPT = REPO / "scripts" / "predict_site.py"
 #: A quick analytic run (a few seconds): 3 frequencies, no figures.
-QUICK = ["--soil", "stokes", "--frequency-min-hz", "20", "--frequency-max-hz", "60",
+QUICK = ["--site", str(REPO / "sites" / "turin_full_space.toml"), "--soil", "stokes", "--frequency-min-hz", "20", "--frequency-max-hz", "60",
          "--frequency-step-hz", "20", "--no-figures", "--quiet"]
 
 

@@ -84,7 +84,7 @@ def test_2p5d_sweep_killed_by_sigkill_resumes_per_band_to_the_uninterrupted_resu
 def _site():
     from coupling import load_site
 
-    return load_site(REPO / "sites" / "turin_full_space.toml")  # a 2.5D site (the default: soil_frf.py reads it)
+    return load_site(REPO / "sites" / "turin_full_space.toml")  # a 2.5D site (the paper's full space)
 
 
 def _fake_frf(site, *, n_frequencies=None, site_hash=None):
@@ -159,6 +159,7 @@ def test_soil_frf_script_cache_hit_starts_no_dask_and_says_so(tmp_path):
     fake.to_netcdf(entry)
     started = time.perf_counter()
     done = subprocess.run([sys.executable, str(REPO / "scripts" / "soil_frf.py"), "--frf-cache-dir", str(cache),
+                           "--site", str(REPO / "sites" / "turin_full_space.toml"),
                            "--out", str(tmp_path / "out" / "frf")], cwd=REPO, capture_output=True, text=True,
                           env={**os.environ, "PYTHONPATH": str(REPO)}, timeout=300)
     assert done.returncode == 0, done.stderr
