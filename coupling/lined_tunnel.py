@@ -380,7 +380,7 @@ def section_response(tunnel: LinedTunnel, omega_rad_s: float, wavenumber_rad_m, 
 
 def lined_tunnel_soil_frf(tunnel: LinedTunnel, frequency_hz, distance_m, *,
                           receivers: Mapping[str, tuple[float, float]] | None = None,
-                          orders: int | None = None, tolerance: float = 2e-3, footprint_periods: float = 12.0,
+                          orders: int | None = None, tolerance: float = 2e-4, footprint_periods: float = 12.0,
                           progress: bool = True) -> SoilFRF:
     """Invert-line and receiver receptances versus longitudinal distance, as a :class:`SoilFRF`.
 
@@ -388,6 +388,11 @@ def lined_tunnel_soil_frf(tunnel: LinedTunnel, frequency_hz, distance_m, *,
     ``fem.fem25d.wavenumbers`` on a grid refined by its error control (:func:`refine_for_transform`)
     to ``tolerance`` at every distance (floor 1e-7 of the driving point), up to
     ``k_max = 2 pi footprint_periods / L``, twice the FE model's by default.
+
+    ``tolerance = 2e-4`` (2e-3 before): at 32 Hz the Turin invert line at its 35.25 m interference
+    minimum (1.8e-5 of the driving point) moved by 0.8 dB from 2e-3 to 2e-4 (0.25 % of the field's
+    level around it), while 600 instead of 272 orders or twice the ``k_max`` changed nothing
+    (``docs/fem25d.md``, validation with a lined tunnel); it costs about 3x the samples.
 
     Parameters
     ----------
