@@ -157,6 +157,57 @@ def test_fe_section_response_matches_pipe_in_pipe():
         solver.release()
 
 
+def _levels(ours, reference, driving_point):
+    """Median, 90th percentile and worst (where |reference| > 1e-5 of the driving point) of
+    |20 log10(|ours| / |reference|)| over distance, dB: the issue-12 criteria are 0.5 / 1 / 2 dB."""
+    level = np.abs(20 * np.log10(np.abs(ours) / np.abs(reference)))
+    big = np.abs(reference) > 1e-5 * abs(driving_point)
+    return np.median(level), np.percentile(level, 90), level[big].max()
+
+
+@pytest.fixture(scope="module")
+def exact_32hz():
+    """The pipe-in-pipe FRFs at 32 Hz, 0-40 m every 0.25 m (the 2.5D default distances)."""
+    from fem.fem25d import Fem25dSettings
+
+    tunnel = LinedTunnel.from_site(tomllib.load(open(SITE, "rb")))
+    return lined_tunnel_soil_frf(tunnel, [32.0], Fem25dSettings().distance_m, receivers={"sensor": (0.6, -3.3467)},
+                                 progress=False)
+
+
+def _top_of_the_17_32_hz_band(exact, **overrides):
+    """The criteria at 32 Hz in the sweep's band 17-32 Hz (mesh for 32 Hz, PML stretched for 17 Hz),
+    per output: (median, p90, worst) in dB."""
+    from fem.fem25d import Fem25dSettings, SectionModel
+    from fem.fem25d.frf import _solve_band
+
+    pytest.importorskip("skfem")
+    pytest.importorskip("gmsh")
+    settings = Fem25dSettings(**overrides)
+    assert [(lo, up) for lo, up, _ in settings.bands(np.arange(1.0, 301.0)) if lo <= 32 <= up] == [(17.0, 32.0)]
+    model = SectionModel.from_site(tomllib.load(open(SITE, "rb")))
+    invert, receivers, *_ = _solve_band(model, settings, 17.0, 32.0, np.array([32.0]))
+    driving = exact.invert_m_per_n[0, 0]
+    return [_levels(invert[0], exact.invert_m_per_n[0], driving),
+            _levels(receivers[0, 0], exact.receiver_m_per_n[0, 0], driving)]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open: 8 elements through the PML do not resolve the 17 Hz stretch at 32 Hz "
+                                       "(2.6-3.0 dB at the 35.25 m interference minimum; docs/fem25d.md)")
+def test_fe_frfs_match_pipe_in_pipe_at_the_top_of_the_17_32_hz_band(exact_32hz):
+    # the point that failed in the full sweep (3.4 dB at 35.25 m), with the default settings
+    for median, p90, worst in _top_of_the_17_32_hz_band(exact_32hz):
+        assert median < 0.5 and p90 < 1.0 and worst < 2.0, (median, p90, worst)
+
+
+@pytest.mark.slow
+def test_a_pml_of_twice_the_elements_meets_the_criteria_at_the_top_of_the_band(exact_32hz):
+    # the cause of the failure above: the same stretch through 16 elements instead of 8
+    for median, p90, worst in _top_of_the_17_32_hz_band(exact_32hz, pml_elements=16):
+        assert median < 0.5 and p90 < 0.1 and worst < 1.0, (median, p90, worst)
+
+
 @pytest.mark.slow
 def test_fe_frfs_match_pipe_in_pipe_at_every_distance():
     # the issue-12 criteria on the low and the high end: median 0.5 dB, 90th percentile 1 dB, worst
@@ -174,6 +225,5 @@ def test_fe_frfs_match_pipe_in_pipe_at_every_distance():
     for i in range(frequency.size):
         for ours, reference in ((fe.invert_m_per_n[i], exact.invert_m_per_n[i]),
                                 (fe.receiver_m_per_n[i, 0], exact.receiver_m_per_n[i, 0])):
-            level = np.abs(20 * np.log10(np.abs(ours) / np.abs(reference)))
-            big = np.abs(reference) > 1e-5 * np.abs(exact.invert_m_per_n[i, 0])
-            assert np.median(level) < 0.5 and np.percentile(level, 90) < 1.0 and level[big].max() < 2.0
+            median, p90, worst = _levels(ours, reference, exact.invert_m_per_n[i, 0])
+            assert median < 0.5 and p90 < 1.0 and worst < 2.0, (frequency[i], median, p90, worst)
