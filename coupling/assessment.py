@@ -245,25 +245,11 @@ class BuildingTransfer:
 
     @classmethod
     def from_csv(cls, path) -> BuildingTransfer:
-        """Read ``band_nominal_hz,transfer_db`` (exact header), one row per band."""
+        """Read ``band_nominal_hz,transfer_db`` (exact header, dB), one row per band
+        (`coupling.metrics.read_band_table`)."""
         path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"[assessment] transfer_file {str(path)!r} does not exist; give a CSV "
-                             f"with header band_nominal_hz,transfer_db")
-        with path.open(newline="") as stream:
-            rows = list(csv.reader(stream))
-        if not rows or [c.strip() for c in rows[0]] != ["band_nominal_hz", "transfer_db"]:
-            raise ValueError(f"{path}: header must be exactly 'band_nominal_hz,transfer_db', "
-                             f"got {','.join(rows[0]) if rows else '(empty file)'!r}")
-        nominal, values = [], []
-        for k, row in enumerate(rows[1:], start=2):
-            try:
-                f, v = (float(c) for c in row)
-            except ValueError:
-                raise ValueError(f"{path}, row {k}: two numbers expected "
-                                 f"(band_nominal_hz in Hz, transfer_db in dB), got {row!r}") from None
-            nominal.append(f)
-            values.append(v)
+        nominal, values = _metrics.read_band_table(path, "transfer_db", "dB", what="[assessment] transfer_file")
+        nominal, values = nominal.tolist(), values.tolist()
         try:
             return cls(tuple(nominal), tuple(values), f"user file {path.name}")
         except ValueError as error:

@@ -49,7 +49,6 @@ resolved and finite in the measurement.
 
 from __future__ import annotations
 
-import csv
 import logging
 import math
 from dataclasses import dataclass
@@ -104,39 +103,13 @@ def read_band_spectrum(path) -> BandSpectrum:
     Raises
     ------
     ValueError
-        Another header (the units are never guessed), a non-numeric value, a band centre that
-        is not a nominal IEC 61260-1 one-third-octave centre, a band given twice.
+        A missing or non-text file, another header (the units are never guessed), a non-numeric
+        value, a band centre that is not a nominal IEC 61260-1 one-third-octave centre, a band given
+        twice (`coupling.metrics.read_band_table`: the message names the file, line and column).
     """
-    path = Path(path)
-    with path.open(newline="") as handle:
-        rows = [r for r in csv.reader(handle) if r and any(c.strip() for c in r)]
-    if not rows or tuple(c.strip() for c in rows[0]) != SPECTRUM_HEADER:
-        got = ",".join(rows[0]) if rows else "an empty file"
-        raise ValueError(f"{path}: the header must be {','.join(SPECTRUM_HEADER)} (band centre "
-                         f"in Hz, level in dB re 1e-9 m/s), got {got}; convert and rename")
-    data = []
-    for i, row in enumerate(rows[1:], start=1):
-        try:
-            centre, level = (float(c) for c in row)
-        except ValueError:
-            raise ValueError(f"{path}: data row {i} must hold two numbers, got "
-                             f"{','.join(row)}") from None
-        if centre not in _metrics.NOMINAL_BAND_CENTRES_HZ:
-            raise ValueError(f"{path}: data row {i}: band_nominal_hz = {centre:g} Hz is not a "
-                             f"nominal one-third-octave centre {_metrics.NOMINAL_BAND_CENTRES_HZ}")
-        if not math.isfinite(level):
-            raise ValueError(f"{path}: data row {i}: level_db_re_1e-9_m_s must be finite, "
-                             f"got {level}")
-        data.append((centre, level))
-    centres = [c for c, _ in data]
-    twice = sorted({c for c in centres if centres.count(c) > 1})
-    if twice:
-        raise ValueError(f"{path}: band(s) {twice} Hz given more than once")
-    if not data:
-        raise ValueError(f"{path}: no band levels after the header")
-    data.sort()
-    return BandSpectrum(np.array([c for c, _ in data]), np.array([v for _, v in data]),
-                        str(path))
+    nominal, level = _metrics.read_band_table(path, SPECTRUM_HEADER[1], "dB re 1e-9 m/s",
+                                              what="measured band spectrum")
+    return BandSpectrum(nominal, level, str(path))
 
 
 @dataclass(frozen=True, eq=False)

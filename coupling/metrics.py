@@ -36,8 +36,11 @@ computed the same way for a predicted and for a measured record:
 
 from __future__ import annotations
 
+import csv
 import logging
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import scipy.signal
@@ -479,3 +482,80 @@ def vibration_metrics(velocity_m_s, sample_rate_hz: float, *, psd_segment_s: flo
         bands=sets["record"],
         band_sets=sets,
     )
+
+
+# ------------------------------------------------------------------------------ band tables (CSV)
+
+def read_band_table(path, value_column: str, unit: str, *, what: str = "band table") -> tuple[np.ndarray, np.ndarray]:
+    """Read a two-column one-third-octave CSV ``band_nominal_hz,<value_column>``.
+
+    The one reader of the band tables users bring (a building transfer, a measured band
+    spectrum): the header must be exactly ``band_nominal_hz,<value_column>`` (the unit lives in
+    the column's name, and is never guessed), one row per band, each band a nominal centre of
+    `NOMINAL_BAND_CENTRES_HZ`, each value finite, no band twice, blank lines ignored, a UTF-8
+    byte-order mark (spreadsheet exports) accepted. Range checks of the values are the caller's.
+
+    Parameters
+    ----------
+    path : str or path-like
+    value_column : str
+        The second column's exact name, e.g. ``"transfer_db"``.
+    unit : str
+        The second column's unit, for the messages, e.g. ``"dB"``.
+    what : str, default: "band table"
+        What the file is, for the messages (e.g. ``"[assessment] transfer_file"``).
+
+    Returns
+    -------
+    nominal_hz, values : ndarray
+        Band centres (Hz) in increasing order, and their values.
+
+    Raises
+    ------
+    ValueError
+        Naming the file, the line (1 is the header) and the column of the first problem.
+    """
+    path = Path(path)
+    expected = f"band_nominal_hz,{value_column}"
+    units = f"band_nominal_hz in Hz, {value_column} in {unit}"
+    if not path.is_file():
+        raise ValueError(f"{what} {str(path)!r} does not exist (or is not a file); give a CSV with the "
+                         f"header {expected} ({units})")
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as stream:
+            lines = [(number, row) for number, row in enumerate(csv.reader(stream), start=1)
+                     if any(cell.strip() for cell in row)]
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise ValueError(f"{what} {path} is not a text CSV ({type(error).__name__}: {error}); give a CSV "
+                         f"with the header {expected} ({units})") from None
+    if not lines or [cell.strip() for cell in lines[0][1]] != ["band_nominal_hz", value_column]:
+        got = ",".join(lines[0][1]) if lines else "an empty file"
+        raise ValueError(f"{path}, line {lines[0][0] if lines else 1}: the header must be exactly {expected} "
+                         f"({units}), got {got!r}; convert the values to {unit} and name the columns so")
+    rows: dict[float, tuple[int, float]] = {}
+    for number, row in lines[1:]:
+        if len(row) != 2:
+            raise ValueError(f"{path}, line {number}: expected two numbers ({units}), got {len(row)} "
+                             f"cells {','.join(row)!r}")
+        numbers = []
+        for name, cell, cell_unit in zip(("band_nominal_hz", value_column), row, ("Hz", unit)):
+            try:
+                numbers.append(float(cell))
+            except ValueError:
+                raise ValueError(f"{path}, line {number}, column {name}: {cell.strip()!r} is not a number; "
+                                 f"expected two numbers ({units})") from None
+            if not math.isfinite(numbers[-1]):
+                raise ValueError(f"{path}, line {number}, column {name}: must be a finite number of "
+                                 f"{cell_unit}, got {cell.strip()!r}")
+        centre, value = numbers
+        if centre not in NOMINAL_BAND_CENTRES_HZ:
+            raise ValueError(f"{path}, line {number}, column band_nominal_hz: {centre:g} Hz is not a nominal "
+                             f"one-third-octave centre (IEC 61260-1); allowed: {NOMINAL_BAND_CENTRES_HZ}")
+        if centre in rows:
+            raise ValueError(f"{path}, line {number}, column band_nominal_hz: the band {centre:g} Hz is given "
+                             f"more than once (also on line {rows[centre][0]}); one row per band")
+        rows[centre] = (number, value)
+    if not rows:
+        raise ValueError(f"{path}: no data rows after the header {expected}; give one row per band ({units})")
+    nominal = np.array(sorted(rows))
+    return nominal, np.array([rows[c][1] for c in nominal])

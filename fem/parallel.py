@@ -21,9 +21,12 @@ sweep is run:
   (``f_<hz>.npz``, atomically, with the SHA-256 of its arrays inside: `save_frequency`);
   `load_frequency` verifies it, and a damaged file is reported, deleted and solved again. A chunk
   with any frequency missing is solved again whole (from its fresh start, so the missing values
-  are the ones an uninterrupted run gives); only the missing files are written. A kill (of the
-  whole run, or of one Dask worker, whose tasks the scheduler gives to another) loses at most the
-  chunks in flight.
+  are the ones an uninterrupted run gives); only the missing files are written. Inside a reduced
+  chunk (up to 60 frequencies, one basis) the basis is kept after each expansion point
+  (`BasisCheckpoint`, ``<entry>/chunks/<chunk>/point_<k>.npz``): a chunk solved again starts from
+  the points done and goes on as the uninterrupted sweep would, so a kill (of the whole run, or
+  of one Dask worker, whose tasks the scheduler gives to another) loses at most the expansion
+  point in progress in each chunk in flight (per-frequency chunks: the chunk in flight).
 
 Before a band's model is assembled on a worker its memory is estimated from the mesh's actual dof
 count (`fem.memory`) and compared with the worker's memory limit (Dask's, or the process's
@@ -47,7 +50,9 @@ memory limit. A worker's own guard compares with its declaration (else its Dask 
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import shutil
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -64,7 +69,8 @@ from .memory import memory_limit_bytes as default_memory_limit
 from .reduced import CHUNK_FREQUENCIES, DEFAULT_TOLERANCE, SWEEPS, ReducedSweep
 
 __all__ = ["BandJob", "DEFAULT_CHUNK_FREQUENCIES", "MEMORY_RESOURCE", "plan_chunks", "band_memory", "band_resources",
-           "solve_chunk", "run_chunks", "release_model", "checkpoint_path", "save_frequency", "load_frequency"]
+           "solve_chunk", "run_chunks", "release_model", "checkpoint_path", "save_frequency", "load_frequency",
+           "BasisCheckpoint", "basis_checkpoint_folder", "discard_basis_checkpoint"]
 
 logger = logging.getLogger(__name__)
 
@@ -102,6 +108,9 @@ class BandJob:
         How a chunk is solved (``[fem] sweep``): `fem.reduced.ReducedSweep`, or one solve per frequency.
     reduced_tolerance : float
         The reduced sweep's largest relative residual.
+    checkpoint_dir : str or None
+        Where the reduced sweep keeps each chunk's basis after every expansion point
+        (`BasisCheckpoint`; a folder every worker can reach), ``None``: not kept.
     """
 
     key: str
@@ -118,6 +127,7 @@ class BandJob:
     memory_limit_bytes: float | None = None
     sweep: str = "reduced"
     reduced_tolerance: float = DEFAULT_TOLERANCE
+    checkpoint_dir: str | None = None
 
 
 def plan_chunks(frequencies_hz: np.ndarray, size: int = DEFAULT_CHUNK_FREQUENCIES["per_frequency"]) -> list[np.ndarray]:
@@ -283,12 +293,13 @@ def solve_chunk(job: BandJob, mesh, frequencies_hz: np.ndarray) -> dict:
     reduced = {}
     if job.sweep == "reduced":
         problem = model.problem
+        folder = basis_checkpoint_folder(job, frequencies)
         result = ReducedSweep(problem, model.solver, tolerance=job.reduced_tolerance).sweep(
-            frequencies, problem.restrict(load))
+            frequencies, problem.restrict(load), checkpoint=None if folder is None else BasisCheckpoint(folder))
         values = result.observe(observe[:, problem.free])
         invert[:], receiver[:] = values[:, :nd], values[:, nd:].reshape(-1, nr, nd)
-        reduced = {"basis_size": result.basis.shape[1], "expansion_hz": result.expansion_hz,
-                   "largest_residual": float(result.residual.max())}
+        reduced = {"basis_size": result.size, "expansion_hz": result.expansion_hz,
+                   "largest_residual": float(result.residual.max()), "restored_points": result.restored_points}
     else:
         for k, f in enumerate(frequencies):
             values = observe @ model.solve(float(f), load)
@@ -378,3 +389,103 @@ def load_frequency(folder: Path | None, frequency_hz: float) -> tuple[np.ndarray
     logger.warning("FEM checkpoint %s is damaged (%s): solving it again", path, problem)
     path.unlink(missing_ok=True)
     return None
+
+
+class BasisCheckpoint:
+    """The reduced basis of one chunk, kept after each expansion point so that a killed sweep
+    resumes at its last point (`fem.reduced.ReducedSweep.sweep`, ``checkpoint=``).
+
+    Point ``k`` is one file, ``point_<k>.npz`` in ``folder``, written atomically: the basis block
+    the point added (complex128, ``n x vectors``), the projections ``V^H A_j V`` and the expansion
+    frequencies so far, a digest of the load vector (a checkpoint of another problem is not
+    taken) and the SHA-256 of all of them. Only the new block is written at each point, so the
+    files together hold the basis once: at most ``(160 + frequencies) x n x 16`` bytes per chunk
+    (`fem.reduced.DEFAULT_MAX_VECTORS`), about 1.5 GB for the Turin 60 Hz P2 band, against minutes
+    of factorisation per point. The client removes the folder once the chunk's frequencies are
+    saved (`discard_basis_checkpoint`). Saved exactly (no compression of precision), the basis
+    continues to the numbers of an uninterrupted sweep, bit for bit with a deterministic solver
+    (SuperLU); PARDISO's sums depend on memory alignment, so with it the points solved after the
+    resumption agree to round-off.
+    """
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        self._rhs_digest = None  # set by `restore`, which the sweep calls first
+
+    def _path(self, point: int) -> Path:
+        return self.folder / f"point_{point:03d}.npz"
+
+    def store(self, blocks: list, reduced: list, expansion_hz: list) -> None:
+        """Save the last point's block, the projections and the expansion points (atomically)."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        block, expansion = blocks[-1], np.asarray(expansion_hz, dtype=float)
+        arrays = {"block": block, **{f"reduced_{j}": r for j, r in enumerate(reduced)}, "expansion_hz": expansion,
+                  "rhs_sha256": np.array(self._rhs_digest)}
+        path = self._path(len(blocks))
+        with atomic_path(path) as temporary:
+            np.savez(temporary, **arrays, sha256=np.array(array_digest(*arrays.values())))
+        logger.info("reduced sweep: basis after expansion point %d (%g Hz) kept in %s (%.0f MB)", len(blocks),
+                    expansion[-1], path, block.nbytes / 1e6)
+
+    def restore(self, rhs: np.ndarray) -> tuple[list, list, list] | None:
+        """``(blocks, reduced, expansion_hz)`` of the points saved for this load, or ``None``.
+
+        A damaged point file, or one of another problem, is reported and deleted with the points
+        after it; the points before it are used.
+        """
+        self._rhs_digest = array_digest(rhs)
+        blocks, last = [], None
+        while self._path(len(blocks) + 1).exists():
+            path = self._path(len(blocks) + 1)
+            data = self._load(path, rhs.size, len(blocks) + 1)
+            if data is None:
+                for later in self.folder.glob("point_*.npz"):
+                    if later.name >= path.name:
+                        later.unlink(missing_ok=True)
+                break
+            blocks.append(data["block"])
+            last = data
+        if last is None:
+            return None
+        logger.info("reduced sweep: resuming from %d expansion points kept in %s (%s Hz)", len(blocks), self.folder,
+                    ", ".join(f"{x:g}" for x in last["expansion_hz"]))
+        return blocks, [last[f"reduced_{j}"] for j in range(3)], last["expansion_hz"].tolist()
+
+    def _load(self, path: Path, n: int, point: int) -> dict | None:
+        names = ("block", "reduced_0", "reduced_1", "reduced_2", "expansion_hz", "rhs_sha256")
+        try:
+            with np.load(path) as stored:
+                data = {name: stored[name] for name in names}
+                digest = str(stored["sha256"])
+        except Exception as error:  # noqa: BLE001 -- a truncated zip raises any of several errors
+            problem = f"unreadable ({type(error).__name__}: {error})"
+        else:
+            if digest != array_digest(*data.values()):
+                problem = "its arrays do not match their SHA-256"
+            elif str(data["rhs_sha256"]) != self._rhs_digest or data["block"].shape[0] != n \
+                    or data["expansion_hz"].size != point:
+                logger.warning("reduced-basis checkpoint %s is not used: it was saved for another problem (load or "
+                               "size); solving from the point before it", path)
+                return None
+            else:
+                return data
+        logger.warning("reduced-basis checkpoint %s is damaged (%s): solving from the point before it", path, problem)
+        return None
+
+
+def basis_checkpoint_folder(job: BandJob, frequencies_hz: np.ndarray) -> Path | None:
+    """``<checkpoint_dir>/<band>_<f0>-<f1>Hz_<digest>``: where a reduced chunk keeps its basis
+    (`BasisCheckpoint`); ``None`` without a ``checkpoint_dir`` or for the per-frequency sweep.
+    The digest covers the band's key, the chunk's frequencies and the sweep's tolerance."""
+    if job.checkpoint_dir is None or job.sweep != "reduced":
+        return None
+    f = np.asarray(frequencies_hz, dtype=float)
+    digest = hashlib.sha256(f"{job.key}|{job.reduced_tolerance!r}|".encode() + f.tobytes()).hexdigest()[:12]
+    return Path(job.checkpoint_dir) / f"band{job.f_max_hz:g}_{f[0]:g}-{f[-1]:g}Hz_{digest}"
+
+
+def discard_basis_checkpoint(job: BandJob, frequencies_hz: np.ndarray) -> None:
+    """Remove a chunk's kept basis (its frequencies are saved: it will not be needed)."""
+    folder = basis_checkpoint_folder(job, frequencies_hz)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)

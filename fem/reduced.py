@@ -80,6 +80,8 @@ class SweepResult:
         The expansion points, in the order they were chosen (one factorisation each).
     timings_s : dict
         ``factor_solve``, ``orthogonalise``, ``residual`` (seconds).
+    restored_points : int
+        Leading expansion points taken from a checkpoint, not factored in this call.
     """
 
     frequency_hz: np.ndarray
@@ -88,6 +90,7 @@ class SweepResult:
     residual: np.ndarray
     expansion_hz: list
     timings_s: dict = field(default_factory=dict)
+    restored_points: int = 0
 
     @property
     def basis(self) -> np.ndarray:
@@ -150,7 +153,7 @@ class ReducedSweep:
         self.max_vectors = int(max_vectors)
         self._matrices = problem.polynomial()  # A0, A1, A2 (omega in rad/s)
 
-    def sweep(self, frequencies_hz, rhs: np.ndarray) -> SweepResult:
+    def sweep(self, frequencies_hz, rhs: np.ndarray, *, checkpoint=None) -> SweepResult:
         """The reduced solution at every frequency, each residual below the tolerance.
 
         Parameters
@@ -159,6 +162,13 @@ class ReducedSweep:
             Frequencies, > 0 Hz.
         rhs : (n,) ndarray
             Load on the free dofs (one load case).
+        checkpoint : optional
+            Keeps the basis after each expansion point (`fem.parallel.BasisCheckpoint`): its
+            ``restore(rhs)`` gives back ``(blocks, reduced, expansion_hz)`` saved by an interrupted
+            call (or ``None``), its ``store(blocks, reduced, expansion_hz)`` is called after each
+            point. The greedy loop continues from the restored state exactly as it would have
+            gone on, so a resumed sweep gives the uninterrupted numbers; a kill loses at most the
+            point in progress (one factorisation and its Krylov solves).
         """
         f = np.asarray(frequencies_hz, dtype=float).ravel()
         if f.size == 0 or np.any(~np.isfinite(f)) or np.any(f <= 0):
@@ -167,19 +177,27 @@ class ReducedSweep:
         if rhs.ndim != 1 or rhs.size != self.problem.size:
             raise ValueError(f"rhs must be one load vector on the {self.problem.size} free dofs, got shape {rhs.shape}")
         with limited_threads(1, mkl=False):  # see fem._threads: OpenBLAS threads would slow PARDISO
-            return self._sweep(f, rhs)
+            return self._sweep(f, rhs, checkpoint)
 
-    def _sweep(self, f: np.ndarray, rhs: np.ndarray) -> SweepResult:
+    def _sweep(self, f: np.ndarray, rhs: np.ndarray, checkpoint) -> SweepResult:
         omega = 2 * np.pi * f
         scale = 0.5 * np.ptp(omega) if f.size > 1 else 0.1 * omega[0]
         basis = _Basis(rhs.size, self._matrices)
         timings = {"factor_solve": 0.0, "orthogonalise": 0.0, "residual": 0.0}
         expansion: list[float] = []
         todo = f.size // 2  # the middle: measured best of middle, 2/3 and top on the Turin 60 Hz band
+        restored = None if checkpoint is None else checkpoint.restore(rhs)
+        if restored is not None:  # the points an interrupted call had finished: go on from the last
+            blocks, reduced, expansion = restored
+            basis.restore(blocks, reduced)
+            expansion, todo = [float(x) for x in expansion], None
         while True:
-            expansion.append(float(f[todo]))
-            vectors = min(self.vectors_per_point, max(1, self.max_vectors - basis.size))
-            self._expand(basis, f[todo], rhs, max(scale, 1e-3 * omega[todo]), vectors, timings)
+            if todo is not None:
+                expansion.append(float(f[todo]))
+                vectors = min(self.vectors_per_point, max(1, self.max_vectors - basis.size))
+                self._expand(basis, f[todo], rhs, max(scale, 1e-3 * omega[todo]), vectors, timings)
+                if checkpoint is not None:
+                    checkpoint.store(basis.blocks, basis.reduced, expansion)
             t0 = time.perf_counter()
             y, residual = basis.solve(omega, rhs)
             timings["residual"] += time.perf_counter() - t0
@@ -196,7 +214,8 @@ class ReducedSweep:
             todo = worst
         logger.info("reduced sweep %g-%g Hz: %d factorisations, %d vectors, largest residual %.1e",
                     f.min(), f.max(), len(expansion), basis.size, residual.max())
-        return SweepResult(f, basis.blocks, y, residual, expansion, timings)
+        return SweepResult(f, basis.blocks, y, residual, expansion, timings,
+                           restored_points=0 if restored is None else len(restored[0]))
 
     def _expand(self, basis: "_Basis", frequency_hz: float, rhs: np.ndarray, scale: float, k: int,
                 timings: dict) -> None:
@@ -263,6 +282,21 @@ class _Basis:
     @property
     def size(self) -> int:
         return sum(block.shape[1] for block in self.blocks)
+
+    @property
+    def reduced(self) -> list[np.ndarray]:
+        """The projections ``V^H A_j V`` (j = 0, 1, 2)."""
+        return self._reduced
+
+    def restore(self, blocks: list, reduced: list) -> None:
+        """Take a basis saved before (its blocks and projections, as `reduced` gave them)."""
+        m = sum(block.shape[1] for block in blocks)
+        if any(block.ndim != 2 or block.shape[0] != self.n for block in blocks) or len(reduced) != len(self._matrices) \
+                or any(r.shape != (m, m) for r in reduced):
+            raise ValueError(f"a saved reduced basis must be blocks of {self.n} rows and {len(self._matrices)} "
+                             f"projections of {m} x {m}, got blocks {[b.shape for b in blocks]} and projections "
+                             f"{[r.shape for r in reduced]}")
+        self.blocks, self._reduced = list(blocks), list(reduced)
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """``V^H x``."""

@@ -20,8 +20,12 @@ receivers' positions and names, the pad footprint, and `MODEL_VERSION` (bumped w
 numerical method changes). Each frequency of a finished chunk is written at once (``f_<hz>.npz``,
 atomically, with the SHA-256 of its arrays inside); an interrupted sweep -- the process killed, or
 one Dask worker -- resumes with the frequencies already done (a chunk missing any of them is solved
-again whole, so the missing values are those of an uninterrupted run), and an identical request is
-a hit on ``frf.nc``. A damaged checkpoint or ``frf.nc`` is reported, deleted and recomputed.
+again, so the missing values are those of an uninterrupted run), and an identical request is
+a hit on ``frf.nc``. Inside a reduced chunk the basis is kept after each expansion point
+(``chunks/<chunk>/point_<k>.npz``, `fem.parallel.BasisCheckpoint`), so a chunk solved again goes on
+from its last point: a kill loses one expansion point per chunk in flight, not the chunk. The
+chunk's basis is removed once its frequencies are written, ``chunks/`` once ``frf.nc`` is. A damaged
+checkpoint or ``frf.nc`` is reported, deleted and recomputed.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +42,8 @@ from tqdm.auto import tqdm
 from coupling.site import expand_receivers
 
 from .materials import as_elastic_material
-from .parallel import DEFAULT_CHUNK_FREQUENCIES, BandJob, load_frequency, plan_chunks, run_chunks, save_frequency
+from .parallel import (DEFAULT_CHUNK_FREQUENCIES, BandJob, discard_basis_checkpoint, load_frequency, plan_chunks,
+                       run_chunks, save_frequency)
 from .settings import FemSettings
 
 __all__ = ["MODEL_VERSION", "compute_soil_frf", "request_key"]
@@ -149,19 +155,21 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                       reuse_iterations=settings.reuse_iterations, distance_m=distance,
                       footprint_length_m=domain.footprint.length_m, footprint_width_m=domain.footprint.width_m,
                       receiver_xy_m=receiver_xy, memory_limit_bytes=memory_limit_bytes, sweep=settings.sweep,
-                      reduced_tolerance=settings.reduced_tolerance)
+                      reduced_tolerance=settings.reduced_tolerance,
+                      checkpoint_dir=None if folder is None else str(folder / "chunks"))
         missing = sum(float(f) not in results for chunk in todo for f in chunk)
         bar = tqdm(total=missing, desc=f"band <= {edge:g} Hz", unit="freq", disable=not progress)
         factorizations, workers = 0, set()
         timing = timings[f"{edge:g} Hz"] = {"build_s": [], "solve_s": 0.0, "cpu_s": 0.0, "wall_s": 0.0,
                                          "chunks": len(todo), "dofs": 0, "expansion_hz": [],
-                                         "largest_residual": 0.0}
+                                         "largest_residual": 0.0, "restored_points": 0}
         for result in run_chunks(job, tm, todo, client=client):
             for f, invert, receiver in zip(result["frequency_hz"], result["invert"], result["receiver"]):
                 if float(f) not in results:  # a frequency stored before keeps its file
                     results[float(f)] = (invert, receiver)
                     save_frequency(folder, float(f), invert, receiver)
                     bar.update(1)
+            discard_basis_checkpoint(job, result["frequency_hz"])  # its frequencies are written
             provenance["solver"].add(result["solver"])
             factorizations += result["factorizations"]
             timing["dofs"] = result["dofs"]
@@ -173,6 +181,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
                 timing["build_s"].append(result["build_s"])
             if result["reduced"]:
                 timing["expansion_hz"] += result["reduced"]["expansion_hz"]
+                timing["restored_points"] += result["reduced"]["restored_points"]
                 timing["largest_residual"] = max(timing["largest_residual"], result["reduced"]["largest_residual"])
         bar.close()
         if workers:  # the Dask workers that solved the band, one string (the report sums lists)
@@ -198,5 +207,6 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
     )
     if folder is not None:
         frf.to_netcdf(folder / "frf.nc")
+        shutil.rmtree(folder / "chunks", ignore_errors=True)  # bases of chunks killed after their frequencies
     return frf
 

@@ -225,3 +225,62 @@ def test_a_record_in_mm_s_and_a_narrow_record_are_warned_about():
     assert "500 times the predicted" in note and "is it in mm/s" in note
     (note,) = record_plausibility(VelocityRecord(t, 1e4 * in_mm_s.velocity_m_s, 64.0, "x"))
     assert "outside the 1e-07..0.05 m/s" in note
+
+
+# --------------------------------------------------------------------------- users' band tables
+
+#: Each bad band table, the words of the refusal (``{path}`` is the file); both readers of band
+#: tables -- the building transfer and the measured spectrum -- go through `read_band_table`.
+BAND_TABLE_CASES = [
+    ("missing file", None, ("{path}", "does not exist", "band_nominal_hz,{column}")),
+    ("binary file", bytes(range(256)), ("{path}", "not a text CSV")),
+    ("empty file", "", ("{path}", "line 1", "header must be exactly band_nominal_hz,{column}", "an empty file")),
+    ("unit not in the header", "band_nominal_hz,value\n10,1\n", ("{path}", "line 1", "got 'band_nominal_hz,value'",
+                                                                  "convert the values to {unit}")),
+    ("header only", "band_nominal_hz,{column}\n", ("{path}", "no data rows")),
+    ("three cells", "band_nominal_hz,{column}\n10,1,2\n", ("{path}", "line 2", "expected two numbers", "3 cells")),
+    ("a word for a value", "band_nominal_hz,{column}\n10,1\n12.5,high\n",
+     ("{path}", "line 3", "column {column}", "'high' is not a number")),
+    ("a word for a band", "band_nominal_hz,{column}\nten,1\n", ("{path}", "line 2", "column band_nominal_hz")),
+    ("NaN value", "band_nominal_hz,{column}\n10,nan\n", ("{path}", "line 2", "column {column}", "finite")),
+    ("exact, not nominal, centre", "band_nominal_hz,{column}\n10,1\n\n12.59,2\n",
+     ("{path}", "line 4", "12.59 Hz is not a nominal one-third-octave centre")),
+    ("band twice", "band_nominal_hz,{column}\n10,1\n16,2\n10,3\n", ("{path}", "line 4", "10 Hz", "more than once",
+                                                                     "line 2")),
+]
+BAND_READERS = {  # reader, value column, unit
+    "building transfer": ("transfer", "transfer_db", "dB"),
+    "measured spectrum": ("spectrum", "level_db_re_1e-9_m_s", "dB re 1e-9 m/s"),
+}
+
+
+def _read_band_file(reader: str, path):
+    from coupling import assessment, calibration
+
+    if reader == "transfer":
+        return assessment.BuildingTransfer.from_csv(path)
+    return calibration.read_band_spectrum(path)
+
+
+@pytest.mark.parametrize("reader", BAND_READERS, ids=list(BAND_READERS))
+@pytest.mark.parametrize("text,words", [c[1:] for c in BAND_TABLE_CASES], ids=[c[0] for c in BAND_TABLE_CASES])
+def test_bad_band_table_is_refused_naming_file_line_and_column(reader, text, words, tmp_path):
+    name, column, unit = BAND_READERS[reader]
+    path = tmp_path / "bands.csv"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    elif text is not None:
+        path.write_text(text.format(column=column))
+    with pytest.raises(ValueError) as error:
+        _read_band_file(name, path)
+    for word in words:
+        assert word.format(path=path, column=column, unit=unit) in str(error.value), (word, str(error.value))
+
+
+def test_a_band_table_reads_in_band_order_blank_lines_and_a_spreadsheet_bom_ignored(tmp_path):
+    from coupling.metrics import read_band_table
+
+    path = tmp_path / "bands.csv"
+    path.write_bytes("\ufeffband_nominal_hz, transfer_db \n\n20,-6.5\n16,-3\n\n".encode())
+    nominal, values = read_band_table(path, "transfer_db", "dB")
+    assert nominal.tolist() == [16.0, 20.0] and values.tolist() == [-3.0, -6.5]

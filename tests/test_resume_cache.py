@@ -166,3 +166,106 @@ def test_soil_frf_script_cache_hit_starts_no_dask_and_says_so(tmp_path):
     assert "distributed" not in done.stderr and "Dask" not in done.stderr  # no cluster was started
     assert (tmp_path / "out" / "frf.nc").exists()
     assert time.perf_counter() - started < 120
+
+
+# ------------------------------------------------- 3D reduced sweep: resumed per expansion point
+
+#: The confined column of `test_fem_core` (P1, 40 elements, resonances at 18.7, 56 and 93 Hz):
+#: with 3 vectors per point and a 1e-10 tolerance its 1-100 Hz sweep takes 5 expansion points.
+COLUMN_SWEEP = dict(tolerance=1e-10, vectors_per_point=3)
+COLUMN_FREQUENCY = np.arange(1.0, 101.0)
+
+_KILLED_COLUMN = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, sys.argv[1])
+    from test_resume_cache import COLUMN_FREQUENCY, COLUMN_SWEEP, _column
+    from fem.parallel import BasisCheckpoint
+    from fem.reduced import ReducedSweep
+    problem, rhs, solver = _column()
+    factor = solver.solve
+    def slow(frequency_hz, b):  # a factorisation that takes as long as a big band's, nearly
+        if solver._factored_at != frequency_hz:
+            time.sleep(1.0)
+        return factor(frequency_hz, b)
+    solver.solve = slow
+    ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs, checkpoint=BasisCheckpoint(sys.argv[2]))
+""")
+
+
+def _column():
+    from fem.solvers import make_solver
+    from test_fem_core import column
+
+    problem, load, *_ = column(1, 40)
+    return problem, problem.restrict(load).astype(complex), make_solver(problem, solver="superlu")
+
+
+def _same_sweep(a, b):
+    """Bit for bit: the expansion points, the basis, the coefficients and the residuals."""
+    assert a.expansion_hz == b.expansion_hz
+    assert len(a.blocks) == len(b.blocks)
+    for x, y in zip(a.blocks, b.blocks):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(a.coefficients, b.coefficients)
+    np.testing.assert_array_equal(a.residual, b.residual)
+
+
+def test_reduced_sweep_killed_by_sigkill_resumes_from_its_last_expansion_point_bit_for_bit(tmp_path, caplog):
+    from fem.parallel import BasisCheckpoint
+    from fem.reduced import ReducedSweep
+
+    problem, rhs, solver = _column()
+    uninterrupted = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs)
+    points = len(uninterrupted.expansion_hz)
+    assert points >= 3  # a kill after the second point leaves work to resume
+    folder = tmp_path / "chunk"
+    run = subprocess.Popen([sys.executable, "-c", _KILLED_COLUMN, str(Path(__file__).parent), str(folder)], cwd=REPO,
+                           env={**os.environ, "PYTHONPATH": str(REPO)}, start_new_session=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and run.poll() is None and not (folder / "point_002.npz").exists():
+        time.sleep(0.01)
+    assert run.poll() is None, f"the sweep ended before it could be killed: {run.stderr.read()}"
+    os.killpg(run.pid, signal.SIGKILL)  # in the 1 s "factorisation" of the third point
+    run.wait()
+    kept = sorted(folder.glob("point_*.npz"))
+    assert [p.name for p in kept] == ["point_001.npz", "point_002.npz"]
+    stamps = {p.name: p.stat().st_mtime_ns for p in kept}
+    problem, rhs, solver = _column()
+    with caplog.at_level(logging.INFO, logger="fem.parallel"):
+        resumed = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs,
+                                                                      checkpoint=BasisCheckpoint(folder))
+    assert "resuming from 2 expansion points" in caplog.text
+    assert resumed.restored_points == 2 and solver.factorizations == points - 2  # the two are not factored again
+    assert {p.name: p.stat().st_mtime_ns for p in kept} == stamps
+    assert len(list(folder.glob("point_*.npz"))) == points and not list(folder.glob(".*tmp*"))
+    _same_sweep(uninterrupted, resumed)
+
+
+def test_a_damaged_or_foreign_basis_checkpoint_is_not_used(tmp_path, caplog):
+    from fem.parallel import BasisCheckpoint
+    from fem.reduced import ReducedSweep
+
+    problem, rhs, solver = _column()
+    folder = tmp_path / "chunk"
+    full = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs, checkpoint=BasisCheckpoint(folder))
+    points = len(full.expansion_hz)
+    second = folder / "point_002.npz"
+    data = bytearray(second.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    second.write_bytes(bytes(data))
+    problem, rhs, solver = _column()
+    with caplog.at_level(logging.INFO, logger="fem.parallel"):
+        again = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs,
+                                                                    checkpoint=BasisCheckpoint(folder))
+    assert "point_002.npz is damaged" in caplog.text and "resuming from 1 expansion points" in caplog.text
+    assert again.restored_points == 1 and solver.factorizations == points - 1
+    _same_sweep(full, again)
+    # another load (another problem): its checkpoint is reported and every point solved again
+    caplog.clear()
+    problem, rhs, solver = _column()
+    with caplog.at_level(logging.WARNING, logger="fem.parallel"):
+        other = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, 2.0 * rhs,
+                                                                    checkpoint=BasisCheckpoint(folder))
+    assert "saved for another problem" in caplog.text and other.restored_points == 0
+    assert solver.factorizations == len(other.expansion_hz)
