@@ -127,7 +127,26 @@ def _band_range(text: str | None):
         if value not in metrics.NOMINAL_BAND_CENTRES_HZ:
             raise ValueError(f"--bands {value:g} Hz must be a nominal one-third-octave centre "
                              f"{metrics.NOMINAL_BAND_CENTRES_HZ}")
+    if low > high:
+        raise ValueError(f"--bands LOW_HZ,HIGH_HZ = {text}: the low band is above the high one; swap them")
     return low, high
+
+
+def _check_options(args: argparse.Namespace, coupling: CouplingSite) -> None:
+    """The options used after the prediction, checked before it (a late refusal wastes the work)."""
+    if args.workers < 0:
+        raise ValueError(f"--workers must be >= 0 (0: in this process, N: a local Dask cluster of N "
+                         f"workers), got {args.workers}")
+    if args.scheduler is not None and args.workers > 0:
+        raise ValueError(f"--workers {args.workers} sizes a local cluster and cannot be combined with "
+                         f"--scheduler {args.scheduler}: drop one of them")
+    if not 0.0 < args.confidence < 1.0:
+        raise ValueError(f"--confidence must be a two-sided level in (0, 1), e.g. 0.9 for 90 %, "
+                         f"got {args.confidence:g}")
+    names = [r.name for r in coupling.receivers] or [prediction.INVERT]
+    if args.receiver is not None and args.receiver not in names:
+        raise ValueError(f"--receiver {args.receiver!r} is not a receiver of the site; allowed: "
+                         f"{', '.join(names)} (the [[receivers]] names of the site file)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -148,6 +167,7 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.passages < 2:
         raise ValueError(f"--passages must be an integer >= 2, got {args.passages}")
     coupling = CouplingSite.from_site(site, base_dir=args.site.parent)
+    _check_options(args, coupling)
     if args.measured is not None:
         if args.duration_s is not None:
             raise ValueError("--duration-s applies to --measured-spectrum; a --measured record "

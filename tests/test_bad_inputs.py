@@ -51,7 +51,8 @@ def _replace(text: str, key: str, value: str) -> str:
 @dataclass(frozen=True)
 class Case:
     """One bad input: the script and its options (``{site}`` is the site file written from
-    ``site`` as text or bytes), and the words the one-line refusal must contain."""
+    ``site`` as text or bytes, ``{tmp}`` the folder of ``files``, name: text or bytes), and the
+    words the one-line refusal must contain."""
 
     name: str
     argv: tuple[str, ...]
@@ -118,8 +119,28 @@ CASES += [
     Case("fem25d_frf: receiver inside the bore", ("--site", "{site}", "--workers", "0"),
          ("inside the tunnel bore",), site=IN_BORE, script="fem25d_frf"),
 ]
+SPECTRUM = {"s.csv": "band_nominal_hz,level_db_re_1e-9_m_s\n10,50\n12.5,52\n"}  # a valid measured spectrum
+CASES += [  # calibrate.py: the options it uses after the prediction are checked before it
+    Case("calibrate: negative workers", ("--measured-spectrum", "{tmp}/s.csv", "--workers", "-1"),
+         ("--workers must be >= 0", "-1"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: workers with a scheduler", ("--measured-spectrum", "{tmp}/s.csv", "--workers", "2",
+                                                 "--scheduler", "tcp://127.0.0.1:1"),
+         ("cannot be combined with --scheduler",), script="calibrate", files=SPECTRUM),
+    Case("calibrate: confidence above 1", ("--measured-spectrum", "{tmp}/s.csv", "--confidence", "1.5"),
+         ("--confidence", "(0, 1)", "1.5"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: unknown receiver", ("--measured-spectrum", "{tmp}/s.csv", "--receiver", "nope"),
+         ("--receiver 'nope'", "allowed: invert_sensor"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: bands swapped", ("--measured-spectrum", "{tmp}/s.csv", "--bands", "63,8"),
+         ("--bands", "swap"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: binary spectrum file", ("--measured-spectrum", "{tmp}/s.bin"),
+         ("s.bin", "not a text CSV"), script="calibrate", files={"s.bin": bytes(range(256))}),
+    Case("calibrate: spectrum without its unit", ("--measured-spectrum", "{tmp}/s.csv"),
+         ("s.csv, line 1", "header must be exactly band_nominal_hz,level_db_re_1e-9_m_s"), script="calibrate",
+         files={"s.csv": "band_nominal_hz,level_db\n10,50\n"}),
+]
 #: Options that silence each script's progress output.
-QUIET = {"predict_site": ["--quiet"], "soil_frf": [], "fem25d_frf": ["--no-progress"], "mesh_convergence": []}
+QUIET = {"predict_site": ["--quiet"], "soil_frf": [], "fem25d_frf": ["--no-progress"], "mesh_convergence": [],
+         "calibrate": ["--quiet"]}
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
@@ -129,6 +150,8 @@ def test_bad_input_is_refused_before_any_work(case: Case, tmp_path, capsys):
         site.write_bytes(case.site)
     elif case.site is not None:
         site.write_text(case.site)
+    for name, content in case.files.items():  # the other files the options name
+        (tmp_path / name).write_bytes(content if isinstance(content, bytes) else content.encode())
     out = tmp_path / "out"
     fill = {"site": str(site), "tmp": str(tmp_path)}
     argv = [a.format(**fill) for a in case.argv] + ["--out", str(out)] + QUIET[case.script]

@@ -218,7 +218,7 @@ _KILLED_SWEEP = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("mode", ["serial", "dask"])
+@pytest.mark.parametrize("mode", ["serial", pytest.param("dask", marks=pytest.mark.slow)])  # ~110 s each
 def test_sweep_killed_by_sigkill_resumes_to_the_uninterrupted_result(fem_serial, tmp_path, mode):
     from fem.sweep import compute_soil_frf, request_key
 
@@ -243,9 +243,45 @@ def test_sweep_killed_by_sigkill_resumes_to_the_uninterrupted_result(fem_serial,
                                chunk_frequencies=3)
     assert {p.name: p.stat().st_mtime_ns for p in done} == stamps  # what was done is kept, not redone
     assert not list(folder.glob(".*tmp*"))  # no temporary file left behind by the kill is read or kept
+    assert not (folder / "chunks").exists()  # the chunks' kept bases are removed with the sweep done
     uninterrupted = compute_soil_frf(site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False,
                                      chunk_frequencies=3)
     _same_frf(uninterrupted, resumed)
+
+
+class _Stop(Exception):
+    """Stands for a kill right after a chunk's first expansion point was kept."""
+
+
+def test_a_reduced_chunk_interrupted_after_an_expansion_point_resumes_from_its_kept_basis(fem_serial, tmp_path,
+                                                                                          monkeypatch):
+    """The sweep's wiring of `fem.parallel.BasisCheckpoint` (the bit-for-bit kill -9 test of the
+    checkpoint itself is `tests/test_resume_cache.py`): stopped when the second chunk's basis is
+    kept, the next run takes that basis instead of factoring again, and gives the serial numbers."""
+    from fem import parallel
+    from fem.sweep import compute_soil_frf, request_key
+
+    site, serial, mesh_cache = fem_serial
+    folder = tmp_path / request_key(site)
+    store = parallel.BasisCheckpoint.store
+
+    def stop_in_the_second_chunk(self, blocks, reduced, expansion_hz):
+        store(self, blocks, reduced, expansion_hz)
+        if len(list(folder.glob("f_*.npz"))) == 3:  # the first chunk is written, the second has a point
+            raise _Stop
+
+    monkeypatch.setattr(parallel.BasisCheckpoint, "store", stop_in_the_second_chunk)
+    with pytest.raises(_Stop):
+        compute_soil_frf(site, cache_dir=tmp_path, mesh_cache_dir=mesh_cache, progress=False, chunk_frequencies=3)
+    (kept,) = (folder / "chunks").iterdir()  # the first chunk's basis went with its frequencies
+    assert [p.name for p in kept.glob("point_*.npz")] == ["point_001.npz"]
+    monkeypatch.setattr(parallel.BasisCheckpoint, "store", store)
+    resumed = compute_soil_frf(site, cache_dir=tmp_path, mesh_cache_dir=mesh_cache, progress=False,
+                               chunk_frequencies=3)
+    (timing,) = json.loads(resumed.attrs["timings"]).values()
+    assert timing["chunks"] == 3 and timing["restored_points"] == 1
+    assert not (folder / "chunks").exists() and (folder / "frf.nc").exists()
+    _same_frf(serial, resumed)
 
 
 def test_killing_a_dask_worker_mid_sweep_changes_nothing(client, fem_serial, tmp_path):
