@@ -51,7 +51,8 @@ def _replace(text: str, key: str, value: str) -> str:
 @dataclass(frozen=True)
 class Case:
     """One bad input: the script and its options (``{site}`` is the site file written from
-    ``site`` as text or bytes), and the words the one-line refusal must contain."""
+    ``site`` as text or bytes, ``{tmp}`` the folder of ``files``, name: text or bytes), and the
+    words the one-line refusal must contain."""
 
     name: str
     argv: tuple[str, ...]
@@ -118,8 +119,28 @@ CASES += [
     Case("fem25d_frf: receiver inside the bore", ("--site", "{site}", "--workers", "0"),
          ("inside the tunnel bore",), site=IN_BORE, script="fem25d_frf"),
 ]
+SPECTRUM = {"s.csv": "band_nominal_hz,level_db_re_1e-9_m_s\n10,50\n12.5,52\n"}  # a valid measured spectrum
+CASES += [  # calibrate.py: the options it uses after the prediction are checked before it
+    Case("calibrate: negative workers", ("--measured-spectrum", "{tmp}/s.csv", "--workers", "-1"),
+         ("--workers must be >= 0", "-1"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: workers with a scheduler", ("--measured-spectrum", "{tmp}/s.csv", "--workers", "2",
+                                                 "--scheduler", "tcp://127.0.0.1:1"),
+         ("cannot be combined with --scheduler",), script="calibrate", files=SPECTRUM),
+    Case("calibrate: confidence above 1", ("--measured-spectrum", "{tmp}/s.csv", "--confidence", "1.5"),
+         ("--confidence", "(0, 1)", "1.5"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: unknown receiver", ("--measured-spectrum", "{tmp}/s.csv", "--receiver", "nope"),
+         ("--receiver 'nope'", "allowed: invert_sensor"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: bands swapped", ("--measured-spectrum", "{tmp}/s.csv", "--bands", "63,8"),
+         ("--bands", "swap"), script="calibrate", files=SPECTRUM),
+    Case("calibrate: binary spectrum file", ("--measured-spectrum", "{tmp}/s.bin"),
+         ("s.bin", "not a text CSV"), script="calibrate", files={"s.bin": bytes(range(256))}),
+    Case("calibrate: spectrum without its unit", ("--measured-spectrum", "{tmp}/s.csv"),
+         ("s.csv, line 1", "header must be exactly band_nominal_hz,level_db_re_1e-9_m_s"), script="calibrate",
+         files={"s.csv": "band_nominal_hz,level_db\n10,50\n"}),
+]
 #: Options that silence each script's progress output.
-QUIET = {"predict_site": ["--quiet"], "soil_frf": [], "fem25d_frf": ["--no-progress"], "mesh_convergence": []}
+QUIET = {"predict_site": ["--quiet"], "soil_frf": [], "fem25d_frf": ["--no-progress"], "mesh_convergence": [],
+         "calibrate": ["--quiet"]}
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
@@ -129,6 +150,8 @@ def test_bad_input_is_refused_before_any_work(case: Case, tmp_path, capsys):
         site.write_bytes(case.site)
     elif case.site is not None:
         site.write_text(case.site)
+    for name, content in case.files.items():  # the other files the options name
+        (tmp_path / name).write_bytes(content if isinstance(content, bytes) else content.encode())
     out = tmp_path / "out"
     fill = {"site": str(site), "tmp": str(tmp_path)}
     argv = [a.format(**fill) for a in case.argv] + ["--out", str(out)] + QUIET[case.script]
@@ -225,3 +248,62 @@ def test_a_record_in_mm_s_and_a_narrow_record_are_warned_about():
     assert "500 times the predicted" in note and "is it in mm/s" in note
     (note,) = record_plausibility(VelocityRecord(t, 1e4 * in_mm_s.velocity_m_s, 64.0, "x"))
     assert "outside the 1e-07..0.05 m/s" in note
+
+
+# --------------------------------------------------------------------------- users' band tables
+
+#: Each bad band table, the words of the refusal (``{path}`` is the file); both readers of band
+#: tables -- the building transfer and the measured spectrum -- go through `read_band_table`.
+BAND_TABLE_CASES = [
+    ("missing file", None, ("{path}", "does not exist", "band_nominal_hz,{column}")),
+    ("binary file", bytes(range(256)), ("{path}", "not a text CSV")),
+    ("empty file", "", ("{path}", "line 1", "header must be exactly band_nominal_hz,{column}", "an empty file")),
+    ("unit not in the header", "band_nominal_hz,value\n10,1\n", ("{path}", "line 1", "got 'band_nominal_hz,value'",
+                                                                  "convert the values to {unit}")),
+    ("header only", "band_nominal_hz,{column}\n", ("{path}", "no data rows")),
+    ("three cells", "band_nominal_hz,{column}\n10,1,2\n", ("{path}", "line 2", "expected two numbers", "3 cells")),
+    ("a word for a value", "band_nominal_hz,{column}\n10,1\n12.5,high\n",
+     ("{path}", "line 3", "column {column}", "'high' is not a number")),
+    ("a word for a band", "band_nominal_hz,{column}\nten,1\n", ("{path}", "line 2", "column band_nominal_hz")),
+    ("NaN value", "band_nominal_hz,{column}\n10,nan\n", ("{path}", "line 2", "column {column}", "finite")),
+    ("exact, not nominal, centre", "band_nominal_hz,{column}\n10,1\n\n12.59,2\n",
+     ("{path}", "line 4", "12.59 Hz is not a nominal one-third-octave centre")),
+    ("band twice", "band_nominal_hz,{column}\n10,1\n16,2\n10,3\n", ("{path}", "line 4", "10 Hz", "more than once",
+                                                                     "line 2")),
+]
+BAND_READERS = {  # reader, value column, unit
+    "building transfer": ("transfer", "transfer_db", "dB"),
+    "measured spectrum": ("spectrum", "level_db_re_1e-9_m_s", "dB re 1e-9 m/s"),
+}
+
+
+def _read_band_file(reader: str, path):
+    from coupling import assessment, calibration
+
+    if reader == "transfer":
+        return assessment.BuildingTransfer.from_csv(path)
+    return calibration.read_band_spectrum(path)
+
+
+@pytest.mark.parametrize("reader", BAND_READERS, ids=list(BAND_READERS))
+@pytest.mark.parametrize("text,words", [c[1:] for c in BAND_TABLE_CASES], ids=[c[0] for c in BAND_TABLE_CASES])
+def test_bad_band_table_is_refused_naming_file_line_and_column(reader, text, words, tmp_path):
+    name, column, unit = BAND_READERS[reader]
+    path = tmp_path / "bands.csv"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    elif text is not None:
+        path.write_text(text.format(column=column))
+    with pytest.raises(ValueError) as error:
+        _read_band_file(name, path)
+    for word in words:
+        assert word.format(path=path, column=column, unit=unit) in str(error.value), (word, str(error.value))
+
+
+def test_a_band_table_reads_in_band_order_blank_lines_and_a_spreadsheet_bom_ignored(tmp_path):
+    from coupling.metrics import read_band_table
+
+    path = tmp_path / "bands.csv"
+    path.write_bytes("\ufeffband_nominal_hz, transfer_db \n\n20,-6.5\n16,-3\n\n".encode())
+    nominal, values = read_band_table(path, "transfer_db", "dB")
+    assert nominal.tolist() == [16.0, 20.0] and values.tolist() == [-3.0, -6.5]
