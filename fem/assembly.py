@@ -11,6 +11,12 @@ Element properties are constant per element. None of the four depends on frequen
 assembled **once per mesh**. Quadrature is exact for both forms (degree ``2(p-1)`` for K, ``2p``
 for M).
 
+With a perfectly matched layer (`fem.damping.CylindricalPML`) the elements of the layer are
+integrated in the stretched coordinates, ``grad u -> grad u J^-1`` and ``dV -> det J dV``; ``J``
+varies within an element, so there the quadrature is raised by 2 (the stretch profile is cubic
+in the depth). The four matrices are then complex (and still symmetric); the study area's
+elements are the real forms above.
+
 Assembly is the memory wall of 3D FEM in Python: scikit-fem precomputes every basis function
 and its gradient at every quadrature point of every element it is given. Elements are therefore
 assembled in chunks sized to a memory budget; each chunk's triplets are summed to unique
@@ -51,6 +57,26 @@ def _mass(u, v, w):
     return w["rho"] * dot(u, v)
 
 
+def _stretched_gradient(u, w):
+    """``grad u J^-1`` with ``J^-1 = [[a, b, 0], [b, c, 0], [0, 0, d]]`` (the PML's, symmetric)."""
+    g = u.grad
+    a, b, c, d = w["jinv_xx"].value, w["jinv_xy"].value, w["jinv_yy"].value, w["jinv_zz"].value
+    return np.stack([g[:, 0] * a + g[:, 1] * b, g[:, 0] * b + g[:, 1] * c, g[:, 2] * d], axis=1)
+
+
+@BilinearForm(dtype=np.complex128)
+def _stiffness_stretched(u, v, w):
+    gu, gv = _stretched_gradient(u, w), _stretched_gradient(v, w)
+    eu, ev = 0.5 * (gu + gu.transpose(1, 0, 2, 3)), 0.5 * (gv + gv.transpose(1, 0, 2, 3))
+    trace_u, trace_v = np.einsum("ii...->...", gu), np.einsum("ii...->...", gv)
+    return (w["lam"] * trace_u * trace_v + 2.0 * w["mu"] * np.einsum("ij...,ij...->...", eu, ev)) * w["detj"].value
+
+
+@BilinearForm(dtype=np.complex128)
+def _mass_stretched(u, v, w):
+    return w["rho"] * dot(u, v) * w["detj"].value
+
+
 @dataclass(frozen=True, eq=False)
 class Operators:
     """The frequency-independent matrices of one mesh, on one shared CSR pattern.
@@ -86,7 +112,7 @@ class Operators:
 
 
 def assemble_operators(mesh: MeshTet, *, order: int, lame_lambda_pa, shear_modulus_pa, density_kg_m3,
-                       damping_ratio, chunk_memory_bytes: int = 256 * 2**20) -> Operators:
+                       damping_ratio, chunk_memory_bytes: int = 256 * 2**20, pml=None) -> Operators:
     """Assemble ``K``, ``M``, ``K_xi`` and ``M_xi`` on a tetrahedral mesh, in chunks of elements.
 
     Parameters
@@ -99,6 +125,8 @@ def assemble_operators(mesh: MeshTet, *, order: int, lame_lambda_pa, shear_modul
         Element properties: Lame constants (Pa), density (kg/m^3), damping ratio.
     chunk_memory_bytes : int, default: 256 MiB
         Budget for the basis data of one chunk of elements.
+    pml : fem.damping.CylindricalPML, optional
+        Stretch the elements whose centroid lies in it (complex matrices); default: none.
 
     Returns
     -------
@@ -135,37 +163,25 @@ def assemble_operators(mesh: MeshTet, *, order: int, lame_lambda_pa, shear_modul
     n_total = dofs.N
     logger.info("assembling %d tetrahedra (P%d, %d dofs) in chunks of %d", nel, order, n_total, chunk)
 
+    stretched = np.zeros(nel, dtype=bool) if pml is None else pml.active(mesh.p[:, mesh.t].mean(axis=1))
     keys_parts, data_parts = [], []
-    for start in range(0, nel, chunk):
-        tind = np.arange(start, min(start + chunk, nel))
-        basis_k = CellBasis(mesh, element, mapping=mapping, intorder=quad_k, elements=tind, dofs=dofs,
-                            disable_doflocs=True)
-        basis_m = CellBasis(mesh, element, mapping=mapping, intorder=quad_m, elements=tind, dofs=dofs,
-                            disable_doflocs=True)
-        nk, nm = basis_k.X.shape[1], basis_m.X.shape[1]
-        lam = np.repeat(props["lame_lambda_pa"][tind, None], nk, axis=1)
-        mu = np.repeat(props["shear_modulus_pa"][tind, None], nk, axis=1)
-        rho = np.repeat(props["density_kg_m3"][tind, None], nm, axis=1)
-        (rows, cols), k_data, *_ = _stiffness._assemble(basis_k, lam=lam, mu=mu)
-        (rows_m, cols_m), m_data, *_ = _mass._assemble(basis_m, rho=rho)
-        if not (np.array_equal(rows, rows_m) and np.array_equal(cols, cols_m)):
-            raise RuntimeError("scikit-fem returned different triplet orders for K and M")
-        xi = props["damping_ratio"][tind]
-        # Triplets are ordered (local j, local i, element): the element index runs fastest.
-        k_local = k_data.reshape(nbfun * nbfun, tind.size)
-        m_local = m_data.reshape(nbfun * nbfun, tind.size)
-        values = np.stack([k_local.ravel(), m_local.ravel(), (k_local * xi).ravel(), (m_local * xi).ravel()])
-        keys = rows.astype(np.int64) * n_total + cols
-        unique, inverse = np.unique(keys, return_inverse=True)
-        keys_parts.append(unique)
-        data_parts.append(np.stack([np.bincount(inverse, weights=v, minlength=unique.size) for v in values]))
-        del basis_k, basis_m, k_data, m_data, values, keys, inverse
+    for group, is_pml in ((np.flatnonzero(~stretched), False), (np.flatnonzero(stretched), True)):
+        # the layer's bases hold the raised quadrature: smaller chunks
+        step = max(1, chunk // 3) if is_pml else chunk
+        for start in range(0, group.size, step):
+            keys, values = _chunk_triplets(mesh, element, mapping, dofs, group[start:start + step], props,
+                                           quad_k + 2 * is_pml, quad_m + 2 * is_pml, pml if is_pml else None)
+            unique, inverse = np.unique(keys, return_inverse=True)
+            keys_parts.append(unique)
+            data_parts.append(_sum_by_key(inverse, values, unique.size))
+            del keys, values, inverse
 
     keys = np.concatenate(keys_parts)
-    data = np.concatenate(data_parts, axis=1)
+    complex_data = any(np.iscomplexobj(d) for d in data_parts)
+    data = np.concatenate([d.astype(complex) if complex_data else d for d in data_parts], axis=1)
     del keys_parts, data_parts
     unique, inverse = np.unique(keys, return_inverse=True)
-    summed = [np.bincount(inverse, weights=d, minlength=unique.size) for d in data]
+    summed = _sum_by_key(inverse, data, unique.size)
     rows = unique // n_total
     cols = (unique % n_total).astype(np.int32)
     indptr = np.zeros(n_total + 1, dtype=np.int64)
@@ -177,6 +193,47 @@ def assemble_operators(mesh: MeshTet, *, order: int, lame_lambda_pa, shear_modul
         m.has_sorted_indices = True
     return Operators(stiffness=mats[0], mass=mats[1], stiffness_damping=mats[2], mass_damping=mats[3],
                      dofs=dofs, order=order)
+
+
+def _sum_by_key(inverse: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
+    """Rows of ``values`` summed over equal keys (``np.bincount``, real and imaginary parts apart)."""
+    def total(v):
+        return np.bincount(inverse, weights=v, minlength=size)
+
+    if np.iscomplexobj(values):
+        return np.stack([total(v.real) + 1j * total(v.imag) for v in values])
+    return np.stack([total(v) for v in values])
+
+
+def _chunk_triplets(mesh, element, mapping, dofs, tind, props, quad_k, quad_m, pml):
+    """Keys ``row * N + col`` and values ``(K, M, K_xi, M_xi)`` of the elements ``tind``."""
+    n_total, nbfun = dofs.N, dofs.element_dofs.shape[0]
+    basis_k = CellBasis(mesh, element, mapping=mapping, intorder=quad_k, elements=tind, dofs=dofs,
+                        disable_doflocs=True)
+    basis_m = CellBasis(mesh, element, mapping=mapping, intorder=quad_m, elements=tind, dofs=dofs,
+                        disable_doflocs=True)
+    nk, nm = basis_k.X.shape[1], basis_m.X.shape[1]
+    lam = np.repeat(props["lame_lambda_pa"][tind, None], nk, axis=1)
+    mu = np.repeat(props["shear_modulus_pa"][tind, None], nk, axis=1)
+    rho = np.repeat(props["density_kg_m3"][tind, None], nm, axis=1)
+    if pml is None:
+        (rows, cols), k_data, *_ = _stiffness._assemble(basis_k, lam=lam, mu=mu)
+        (rows_m, cols_m), m_data, *_ = _mass._assemble(basis_m, rho=rho)
+    else:
+        inverse, det = pml.jacobian(basis_k.global_coordinates().value)
+        (rows, cols), k_data, *_ = _stiffness_stretched._assemble(
+            basis_k, lam=lam, mu=mu, jinv_xx=inverse[0, 0], jinv_xy=inverse[0, 1], jinv_yy=inverse[1, 1],
+            jinv_zz=inverse[2, 2], detj=det)
+        _, det_m = pml.jacobian(basis_m.global_coordinates().value)
+        (rows_m, cols_m), m_data, *_ = _mass_stretched._assemble(basis_m, rho=rho, detj=det_m)
+    if not (np.array_equal(rows, rows_m) and np.array_equal(cols, cols_m)):
+        raise RuntimeError("scikit-fem returned different triplet orders for K and M")
+    xi = props["damping_ratio"][tind]
+    # Triplets are ordered (local j, local i, element): the element index runs fastest.
+    k_local = k_data.reshape(nbfun * nbfun, tind.size)
+    m_local = m_data.reshape(nbfun * nbfun, tind.size)
+    values = np.stack([k_local.ravel(), m_local.ravel(), (k_local * xi).ravel(), (m_local * xi).ravel()])
+    return rows.astype(np.int64) * n_total + cols, values
 
 
 def dof_locations(mesh: MeshTet, dofs: Dofs) -> np.ndarray:

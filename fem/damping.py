@@ -21,6 +21,22 @@ to ``absorbing_damping_ratio`` at the outer, fixed face as ``xi(s) = xi_0 + (xi_
 s**p`` with ``s = depth / thickness``. A smooth start (``p = 2``) keeps the impedance contrast at
 the inner face small, so the zone absorbs what enters it instead of reflecting it at its face;
 the wave that reaches the fixed face and comes back has crossed the zone twice.
+
+**Perfectly matched layer** (`CylindricalPML`, ``[model] absorbing = "pml"``), the alternative
+to the graded zone in the same place: the radius beyond the study radius and the axial coordinate
+beyond the study length are stretched into the complex plane, ``r -> r~ = r + (1 - i) ell
+(d_r / L)**3`` and ``z -> z + (1 - i) ell (d_z / L)**3`` (depths ``d`` into a layer of thickness
+``L``), the 2.5D model's stretch (`fem.fem25d.pml`: ``beta = 3 ell / L (d / L)**2``, the factor
+``1 - i`` and the stretch length ``ell`` from the reflection ``exp(-2 k_P ell)`` of the longest
+wave at the band's lowest frequency). The weak form is the elastic one in the stretched
+coordinates: gradients ``grad u J^-1`` and volumes ``det J dV`` with ``J = dx~/dx``, which in the
+cylindrical frame is ``diag(s_r, r~/r, s_z)``; ``J`` is symmetric, so the operators stay complex
+*symmetric* (PARDISO's ``L D L^T``). The stretch does not depend on frequency: it is fixed per
+band, so ``K`` and ``M`` are constant complex matrices and ``A(omega) = K - omega**2 M`` (plus the
+material damping, also stretched) keeps the polynomial form of the reduced sweep. The material
+ratio is not graded in a PML. The stretch is separable in ``r`` and ``z``, so the corner where both
+act is matched too; the lining that runs through the axial layer is stretched along its own
+axis, where it is uniform, which a z-stretch matches exactly.
 """
 
 from __future__ import annotations
@@ -32,6 +48,8 @@ import numpy as np
 from ._validation import check_choice, check_positive, check_range
 
 __all__ = [
+    "ABSORBING_KINDS",
+    "CylindricalPML",
     "DampingModel",
     "RayleighCoefficients",
     "absorbing_zone_ratio",
@@ -40,6 +58,8 @@ __all__ = [
 ]
 
 DAMPING_KINDS = ("rayleigh", "hysteretic")
+#: What the absorbing zone is (``[model] absorbing``, ``mesh.params.ABSORBING_KINDS``).
+ABSORBING_KINDS = ("graded", "pml")
 
 
 @dataclass(frozen=True)
@@ -160,18 +180,25 @@ class DampingModel:
         overdamped, which only an absorbing zone may be).
     absorbing_profile_power : float, default: 2.0
         Exponent of the rise of the ratio with depth into the zone, >= 1.
+    pml_reflection_tolerance : float, default: 0.01
+        Where the mesh's zone is a PML (``[model] absorbing = "pml"``): the round-trip reflection
+        ``exp(-2 k_P ell)`` of the P wave at the band's lowest frequency that sets the stretch
+        length ``ell`` (`pml_stretch_length_m`), in (0, 1).
     """
 
     kind: str = "rayleigh"
     rayleigh_band_hz: tuple[float, float] = (5.0, 300.0)
     absorbing_damping_ratio: float = 1.0
     absorbing_profile_power: float = 2.0
+    pml_reflection_tolerance: float = 0.01
 
     def __post_init__(self):
         check_choice("damping", self.kind, DAMPING_KINDS)
         object.__setattr__(self, "rayleigh_band_hz", _check_band(self.rayleigh_band_hz))
         check_range("absorbing_damping_ratio", self.absorbing_damping_ratio, low=0.0, high=5.0)
         check_range("absorbing_profile_power", self.absorbing_profile_power, low=1.0)
+        check_range("pml_reflection_tolerance", self.pml_reflection_tolerance, low=0.0, high=1.0, low_open=True,
+                    high_open=True)
 
     @property
     def unit_rayleigh(self) -> RayleighCoefficients:
@@ -214,3 +241,73 @@ def _check_band(band_hz) -> tuple[float, float]:
     if not high > low:
         raise ValueError(f"rayleigh_band_hz must have f_low < f_high (Hz), got {band_hz!r}")
     return (low, high)
+
+
+@dataclass(frozen=True)
+class CylindricalPML:
+    """Complex stretch of the radius beyond ``study_radius_m`` and of ``z`` beyond ``study_length_m``.
+
+    Parameters
+    ----------
+    study_radius_m, study_length_m : float
+        Where the layer starts, radially and along the axis, m (> 0).
+    thickness_m : float
+        Thickness ``L`` of the layer, the same radially and at the end, m (> 0).
+    stretch_length_m : float
+        ``ell``: the stretch ``(1 - i) ell`` reached at the outer faces, m (>= 0; 0 is no stretch).
+    """
+
+    study_radius_m: float
+    study_length_m: float
+    thickness_m: float
+    stretch_length_m: float
+
+    def __post_init__(self):
+        check_positive("study_radius_m", self.study_radius_m, unit="m")
+        check_positive("study_length_m", self.study_length_m, unit="m")
+        check_positive("thickness_m", self.thickness_m, unit="m")
+        check_range("stretch_length_m", self.stretch_length_m, low=0.0)
+
+    def _coordinate(self, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Complex offset ``int_0^d beta`` and factor ``1 + (1 - i) beta(d)`` at depths ``d`` (0 outside)."""
+        s = np.clip(depth, 0.0, None) / self.thickness_m
+        offset = (1 - 1j) * self.stretch_length_m * s**3
+        factor = 1 + (1 - 1j) * 3 * self.stretch_length_m / self.thickness_m * s**2
+        return offset, factor
+
+    def active(self, points: np.ndarray) -> np.ndarray:
+        """Where the stretch acts: ``r > study_radius_m`` or ``z > study_length_m`` at ``points`` (3, ...)."""
+        x, y, z = np.asarray(points, dtype=float)
+        return (np.hypot(x, y) > self.study_radius_m) | (z > self.study_length_m)
+
+    def jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``J^-1`` (3, 3, ...) and ``det J`` (...) of the stretch ``x -> x~`` at ``points`` (3, ...).
+
+        ``J = s_r e_r e_r^T + (r~ / r) e_t e_t^T + s_z e_z e_z^T`` with ``e_r = (x, y, 0) / r`` and
+        ``e_t = (-y, x, 0) / r``; the identity where the stretch does not act.
+        """
+        x, y, z = np.asarray(points, dtype=float)
+        r = np.hypot(x, y)
+        offset_r, s_r = self._coordinate(r - self.study_radius_m)
+        _, s_z = self._coordinate(z - self.study_length_m)
+        safe = np.where(r > 0, r, 1.0)
+        s_t = 1 + offset_r / safe  # r~ / r (the offset vanishes inside the study radius)
+        cos, sin = np.where(r > 0, x / safe, 1.0), np.where(r > 0, y / safe, 0.0)
+        inv_r, inv_t = 1 / s_r, 1 / s_t
+        inverse = np.zeros((3, 3) + x.shape, dtype=complex)
+        inverse[0, 0] = inv_r * cos**2 + inv_t * sin**2
+        inverse[1, 1] = inv_r * sin**2 + inv_t * cos**2
+        inverse[0, 1] = inverse[1, 0] = (inv_r - inv_t) * cos * sin
+        inverse[2, 2] = 1 / s_z
+        return inverse, s_r * s_t * s_z
+
+
+def pml_stretch_length_m(tolerance: float, *, band_min_hz: float, fastest_p_wave_speed_m_s: float) -> float:
+    """The weakest stretch length whose round-trip reflection ``exp(-2 k_P ell)`` of the P wave at
+    ``band_min_hz`` meets ``tolerance`` (`fem.fem25d.pml.stretch_length_for_reflection`), m."""
+    from .fem25d.pml import stretch_length_for_reflection
+
+    f = check_positive("band_min_hz", band_min_hz, unit="Hz")
+    c = check_positive("fastest_p_wave_speed_m_s", fastest_p_wave_speed_m_s, unit="m/s")
+    return stretch_length_for_reflection(float(tolerance), 2 * np.pi * f / c)
+

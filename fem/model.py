@@ -7,7 +7,9 @@ once) -> ``solve(frequency, load)`` per frequency.
 
 The mesh is any object with the attributes of ``mesh.TunnelMesh`` (`docs/interfaces.md`):
 ``skfem`` (P1 ``MeshTet``), ``material`` (index per element), ``materials``,
-``absorbing_depth_m`` (per element), ``absorbing_thickness_m`` and ``boundaries``.
+``absorbing_depth_m`` (per element), ``absorbing_thickness_m`` and ``boundaries``; where its
+``layout.absorbing`` is ``"pml"`` (``[model] absorbing``), the zone is the perfectly matched
+layer of `fem.damping.CylindricalPML`, stretched for ``layout.band_min_hz`` (`band_pml`).
 """
 
 from __future__ import annotations
@@ -19,21 +21,46 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly import Operators, assemble_operators, dof_components, dof_locations, vector_element
-from .damping import DampingModel, absorbing_zone_ratio
+from .damping import ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_stretch_length_m
 from .harmonic import HarmonicProblem, constrained_dofs
 from .materials import as_elastic_material
 from .solvers import make_solver
 
-__all__ = ["HarmonicModel", "element_properties"]
+__all__ = ["HarmonicModel", "absorbing_kind", "band_pml", "element_properties"]
 
 logger = logging.getLogger(__name__)
+
+
+def absorbing_kind(mesh) -> str:
+    """``"graded"`` or ``"pml"``: what the mesh's absorbing zone is (``mesh.layout.absorbing``;
+    a mesh without a layout has the paper's graded zone)."""
+    layout = getattr(mesh, "layout", None)
+    kind = getattr(layout, "absorbing", "graded")
+    if kind not in ABSORBING_KINDS:
+        raise ValueError(f"mesh.layout.absorbing = {kind!r} is invalid: must be one of {ABSORBING_KINDS} "
+                         "([model] absorbing)")
+    return kind
+
+
+def band_pml(mesh, damping: DampingModel) -> CylindricalPML:
+    """The PML of a mesh whose ``layout.absorbing`` is ``"pml"``: its zone, stretched so that the P
+    wave of the fastest soil at the band's lowest frequency (``layout.band_min_hz``) comes back with
+    ``damping.pml_reflection_tolerance`` (`fem.damping.pml_stretch_length_m`)."""
+    layout = mesh.layout
+    if layout.band_min_hz is None:
+        raise ValueError("a PML needs the band's lowest frequency: build the mesh with band_min_hz "
+                         "(mesh.build(..., band_min_hz=F)), or set [model] absorbing = \"graded\"")
+    soil = [as_elastic_material(m) for m in mesh.materials[1 if layout.has_tunnel else 0:]]
+    stretch = pml_stretch_length_m(damping.pml_reflection_tolerance, band_min_hz=layout.band_min_hz,
+                                   fastest_p_wave_speed_m_s=max(m.pressure_wave_speed_m_s for m in soil))
+    return CylindricalPML(layout.study_radius_m, layout.study_length_m, layout.absorbing_thickness_m, stretch)
 
 
 def element_properties(mesh, damping: DampingModel) -> dict[str, np.ndarray]:
     """Lame constants (Pa), density (kg/m^3) and damping ratio of every element.
 
-    The damping ratio is the material's in the study area and rises into the absorbing zone
-    (`fem.damping.absorbing_zone_ratio`).
+    The damping ratio is the material's in the study area and, in a graded zone, rises into it
+    (`fem.damping.absorbing_zone_ratio`); a PML keeps the material's ratio.
     """
     materials = [as_elastic_material(m) for m in mesh.materials]
     index = np.asarray(mesh.material, dtype=int)
@@ -47,7 +74,7 @@ def element_properties(mesh, damping: DampingModel) -> dict[str, np.ndarray]:
 
     depth = np.asarray(mesh.absorbing_depth_m, dtype=float)
     xi = table("damping_ratio")
-    if np.any(depth > 0):
+    if np.any(depth > 0) and absorbing_kind(mesh) == "graded":
         xi = absorbing_zone_ratio(xi, depth, mesh.absorbing_thickness_m, maximum_ratio=damping.absorbing_damping_ratio,
                                   power=damping.absorbing_profile_power)
     return {"lame_lambda_pa": table("lame_lambda_pa"), "shear_modulus_pa": table("shear_modulus_pa"),
@@ -89,7 +116,8 @@ class HarmonicModel:
         damping = DampingModel() if damping is None else damping
         element = vector_element(order)
         t0 = time.perf_counter()
-        operators = assemble_operators(mesh.skfem, order=order, chunk_memory_bytes=chunk_memory_bytes,
+        pml = band_pml(mesh, damping) if absorbing_kind(mesh) == "pml" else None
+        operators = assemble_operators(mesh.skfem, order=order, chunk_memory_bytes=chunk_memory_bytes, pml=pml,
                                        **element_properties(mesh, damping))
         t1 = time.perf_counter()
         fixed = constrained_dofs(operators.dofs, mesh.boundaries)
@@ -98,8 +126,9 @@ class HarmonicModel:
         t2 = time.perf_counter()
         linear = make_solver(problem, solver=solver, precision=precision, reuse_iterations=reuse_iterations)
         t3 = time.perf_counter()
-        logger.info("mesh ready: %d tetrahedra, P%d, %d free dofs, solver %s (assembly %.1f s, analysis %.1f s)",
-                    mesh.skfem.nelements, order, problem.size, linear.name, t1 - t0, t3 - t2)
+        logger.info("mesh ready: %d tetrahedra, P%d, %d free dofs, solver %s (assembly %.1f s, analysis %.1f s)%s",
+                    mesh.skfem.nelements, order, problem.size, linear.name, t1 - t0, t3 - t2,
+                    "" if pml is None else f", PML stretch length {pml.stretch_length_m:.3g} m")
         return cls(mesh, element, operators, problem, linear,
                    {"assembly": t1 - t0, "constraints": t2 - t1, "analysis": t3 - t2})
 

@@ -52,6 +52,9 @@ class Layout:
     ``inner_radius_m = lining_outer_radius_m = 0`` describes the no-tunnel domain.
     ``layer_spans_y_m[i] = (bottom, top)`` of the soil layer ``layer_index[i]`` (its index in the
     site file), clipped to the model; only layers present in the model are listed.
+    ``absorbing`` ("graded" or "pml", ``[model] absorbing``) says what the zone between the study
+    area and the outer faces is, and ``band_min_hz`` the lowest frequency it was laid out for
+    (None: not given), at which `fem` fixes a PML's stretch.
     """
 
     kind: str
@@ -65,6 +68,8 @@ class Layout:
     layer_index: tuple[int, ...]
     footprint_half_length_m: float = 0.0
     footprint_half_width_m: float = 0.0
+    absorbing: str = "graded"
+    band_min_hz: float | None = None
 
     @property
     def has_tunnel(self) -> bool:

@@ -347,6 +347,10 @@ def _absorbing(name: str, value: Any) -> float | str:
     return v.positive(name, value, "m")
 
 
+#: ``[model] absorbing``: the paper's graded damping zone, or a perfectly matched layer (`fem.damping`).
+ABSORBING_KINDS = ("graded", "pml")
+
+
 @dataclass(frozen=True)
 class ModelExtent:
     """Extent of the propagation model (site file ``[model]``, paper §3.2, Fig. 2).
@@ -357,16 +361,22 @@ class ModelExtent:
         Soil study area beyond the lining, radially, m.
     study_length_m : float, default: 10.0
         Study area along the axis from the transverse symmetry plane, m.
+    absorbing : {"graded", "pml"}, default: "graded"
+        What absorbs the outgoing waves (``docs/fem.md``): ``"graded"``, the paper's zone of damping
+        rising with depth; ``"pml"``, a perfectly matched layer (complex stretch of the radius and
+        the axial coordinate, fixed per band).
     absorbing_thickness_m : float or "auto", default: "auto"
-        Thickness of the absorbing zone around the study area, m. ``"auto"``: one shear
+        Thickness of the absorbing zone around the study area, m. ``"auto"``: graded, one P
         wavelength of the fastest layer at the lowest frequency the mesh serves, capped at
-        ``absorbing_thickness_cap_m``.
+        ``absorbing_thickness_cap_m``; PML, ``mesh.build.PML_ELEMENTS`` elements of the band's
+        soil size bound (also capped).
     absorbing_thickness_cap_m : float, default: 5.0
         Upper limit of the ``"auto"`` thickness, m.
     """
 
     study_radial_m: float = 5.0
     study_length_m: float = 10.0
+    absorbing: str = "graded"
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
 
@@ -375,6 +385,7 @@ class ModelExtent:
                            v.positive("model.study_radial_m", self.study_radial_m, "m"))
         object.__setattr__(self, "study_length_m",
                            v.positive("model.study_length_m", self.study_length_m, "m"))
+        v.choice("model.absorbing", self.absorbing, ABSORBING_KINDS)
         object.__setattr__(self, "absorbing_thickness_m", _absorbing(
             "model.absorbing_thickness_m", self.absorbing_thickness_m))
         object.__setattr__(self, "absorbing_thickness_cap_m", v.positive(
@@ -563,6 +574,7 @@ class FullSpaceDomain:
     material: Material
     study_radius_m: float = 5.0
     study_length_m: float | None = None
+    absorbing: str = "graded"
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
 
@@ -573,6 +585,7 @@ class FullSpaceDomain:
                            v.positive("study_radius_m", self.study_radius_m, "m"))
         length = self.study_radius_m if self.study_length_m is None else self.study_length_m
         object.__setattr__(self, "study_length_m", v.positive("study_length_m", length, "m"))
+        v.choice("absorbing", self.absorbing, ABSORBING_KINDS)
         object.__setattr__(self, "absorbing_thickness_m", _absorbing(
             "absorbing_thickness_m", self.absorbing_thickness_m))
         object.__setattr__(self, "absorbing_thickness_cap_m", v.positive(
