@@ -13,11 +13,13 @@ for M).
 
 With a perfectly matched layer (`fem.damping.CylindricalPML`) the elements of the layer are
 integrated in the stretched coordinates, ``grad u -> grad u J^-1`` and ``dV -> det J dV``; ``J``
-varies within an element, so there the quadrature is raised by 2 (the stretch profile is cubic
-in the depth). The four matrices are then complex (and still symmetric); the study area's
+varies within an element, so there both forms use the mass's quadrature, degree ``2p`` (as the
+2.5D model's PML, `fem.fem25d.operators`). The four matrices are then complex (and still symmetric); the study area's
 elements are the real forms above.
 
-Assembly is the memory wall of 3D FEM in Python: scikit-fem precomputes every basis function
+The local matrices are ``einsum`` contractions of scikit-fem's basis values and gradients
+(`_local_matrices`, which says why not ``BilinearForm``). Assembly is the memory wall of 3D FEM
+in Python: scikit-fem precomputes every basis function
 and its gradient at every quadrature point of every element it is given. Elements are therefore
 assembled in chunks sized to a memory budget; each chunk's triplets are summed to unique
 (row, column) keys at once, and the chunks are merged at the end. The four matrices come out on
@@ -31,9 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import BilinearForm, CellBasis, ElementTetP1, ElementTetP2, ElementVector, MeshTet
+from skfem import CellBasis, ElementTetP1, ElementTetP2, ElementVector, MeshTet
 from skfem.assembly import Dofs
-from skfem.helpers import ddot, div, dot, sym_grad
 
 __all__ = ["Operators", "assemble_operators", "dof_components", "dof_locations", "vector_element"]
 
@@ -45,36 +46,6 @@ def vector_element(order: int) -> ElementVector:
     if order not in (1, 2) or isinstance(order, bool):
         raise ValueError(f"order (element_order) must be 1 or 2, got {order!r}")
     return ElementVector(ElementTetP1() if order == 1 else ElementTetP2())
-
-
-@BilinearForm
-def _stiffness(u, v, w):
-    return w["lam"] * div(u) * div(v) + 2.0 * w["mu"] * ddot(sym_grad(u), sym_grad(v))
-
-
-@BilinearForm
-def _mass(u, v, w):
-    return w["rho"] * dot(u, v)
-
-
-def _stretched_gradient(u, w):
-    """``grad u J^-1`` with ``J^-1 = [[a, b, 0], [b, c, 0], [0, 0, d]]`` (the PML's, symmetric)."""
-    g = u.grad
-    a, b, c, d = w["jinv_xx"].value, w["jinv_xy"].value, w["jinv_yy"].value, w["jinv_zz"].value
-    return np.stack([g[:, 0] * a + g[:, 1] * b, g[:, 0] * b + g[:, 1] * c, g[:, 2] * d], axis=1)
-
-
-@BilinearForm(dtype=np.complex128)
-def _stiffness_stretched(u, v, w):
-    gu, gv = _stretched_gradient(u, w), _stretched_gradient(v, w)
-    eu, ev = 0.5 * (gu + gu.transpose(1, 0, 2, 3)), 0.5 * (gv + gv.transpose(1, 0, 2, 3))
-    trace_u, trace_v = np.einsum("ii...->...", gu), np.einsum("ii...->...", gv)
-    return (w["lam"] * trace_u * trace_v + 2.0 * w["mu"] * np.einsum("ij...,ij...->...", eu, ev)) * w["detj"].value
-
-
-@BilinearForm(dtype=np.complex128)
-def _mass_stretched(u, v, w):
-    return w["rho"] * dot(u, v) * w["detj"].value
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,7 +97,7 @@ def assemble_operators(mesh: MeshTet, *, order: int, lame_lambda_pa, shear_modul
     chunk_memory_bytes : int, default: 256 MiB
         Budget for the basis data of one chunk of elements.
     pml : fem.damping.CylindricalPML, optional
-        Stretch the elements whose centroid lies in it (complex matrices); default: none.
+        Stretch the elements with a vertex in it (complex matrices); default: none.
 
     Returns
     -------
@@ -163,14 +134,16 @@ def assemble_operators(mesh: MeshTet, *, order: int, lame_lambda_pa, shear_modul
     n_total = dofs.N
     logger.info("assembling %d tetrahedra (P%d, %d dofs) in chunks of %d", nel, order, n_total, chunk)
 
-    stretched = np.zeros(nel, dtype=bool) if pml is None else pml.active(mesh.p[:, mesh.t].mean(axis=1))
+    # stretched: every element with a vertex in the layer (its quadrature points then see the stretch,
+    # which is zero on the layer's inner face, so an element that only touches it is exact too)
+    stretched = np.zeros(nel, dtype=bool) if pml is None else pml.active(mesh.p)[mesh.t].any(axis=0)
     keys_parts, data_parts = [], []
     for group, is_pml in ((np.flatnonzero(~stretched), False), (np.flatnonzero(stretched), True)):
-        # the layer's bases hold the raised quadrature: smaller chunks
-        step = max(1, chunk // 3) if is_pml else chunk
+        # the layer's stiffness basis holds the mass's quadrature, and its strains are complex: smaller chunks
+        step = max(1, chunk // 4) if is_pml else chunk
         for start in range(0, group.size, step):
             keys, values = _chunk_triplets(mesh, element, mapping, dofs, group[start:start + step], props,
-                                           quad_k + 2 * is_pml, quad_m + 2 * is_pml, pml if is_pml else None)
+                                           quad_m if is_pml else quad_k, quad_m, pml if is_pml else None)
             unique, inverse = np.unique(keys, return_inverse=True)
             keys_parts.append(unique)
             data_parts.append(_sum_by_key(inverse, values, unique.size))
@@ -205,6 +178,42 @@ def _sum_by_key(inverse: np.ndarray, values: np.ndarray, size: int) -> np.ndarra
     return np.stack([total(v) for v in values])
 
 
+def _local_matrices(basis_k, basis_m, lam, mu, rho, pml=None):
+    """Local ``K`` and ``M`` of a chunk of elements, in scikit-fem's triplet order ``(j, i, element)``.
+
+    ``K_ji = int lam tr(G_j) tr(G_i) + 2 mu sym(G_j) : sym(G_i) det J``, ``G = grad phi J^-1``,
+    ``M_ji = int rho phi_j . phi_i det J``, with ``J`` the PML's stretch (`fem.damping.CylindricalPML`;
+    the identity without one). Written as ``einsum`` over scikit-fem's basis values, gradients and
+    quadrature weights rather than as a ``BilinearForm``: a form is evaluated in Python once per
+    pair of local functions (900 calls for P2), and the stretched gradients would be recomputed in
+    each; here each function's strain is computed once. Measured on 1758 P2 tetrahedra (loaded
+    machine): 18 s as forms, 31 s as stretched forms, 8 s as einsum, stretched or not; the tests
+    compare both ways.
+    """
+    coordinates_k, coordinates_m = np.asarray(basis_k.global_coordinates()), np.asarray(basis_m.global_coordinates())
+    if pml is None:
+        inverse, det, det_m = None, 1.0, 1.0
+    else:
+        inverse, det = pml.jacobian(coordinates_k)
+        det_m = pml.jacobian(coordinates_m)[1]
+    weight = basis_k.dx * det
+    strains, traces = [], []
+    for function in basis_k.basis:
+        g = function[0].grad if inverse is None else np.einsum("ij...,jk...->ik...", function[0].grad, inverse)
+        strains.append((0.5 * (g + g.transpose(1, 0, 2, 3))).reshape(9, *weight.shape))
+        traces.append(np.einsum("ii...->...", g))
+    strains, traces = np.stack(strains), np.stack(traces)
+    k_local = (2.0 * np.einsum("jcen,icen,en->jie", strains, strains, mu * weight, optimize=True)
+               + np.einsum("jen,ien,en->jie", traces, traces, lam * weight, optimize=True))
+    values = np.stack([np.asarray(function[0]) for function in basis_m.basis])
+    m_local = np.einsum("jcen,icen,en->jie", values, values, rho * basis_m.dx * det_m, optimize=True)
+    nbfun = len(basis_k.basis)
+    element_dofs = basis_k.element_dofs
+    rows = np.broadcast_to(element_dofs[None, :, :], (nbfun, nbfun, element_dofs.shape[1])).ravel()
+    cols = np.broadcast_to(element_dofs[:, None, :], (nbfun, nbfun, element_dofs.shape[1])).ravel()
+    return (rows, cols), k_local.ravel(), m_local.ravel()
+
+
 def _chunk_triplets(mesh, element, mapping, dofs, tind, props, quad_k, quad_m, pml):
     """Keys ``row * N + col`` and values ``(K, M, K_xi, M_xi)`` of the elements ``tind``."""
     n_total, nbfun = dofs.N, dofs.element_dofs.shape[0]
@@ -216,18 +225,7 @@ def _chunk_triplets(mesh, element, mapping, dofs, tind, props, quad_k, quad_m, p
     lam = np.repeat(props["lame_lambda_pa"][tind, None], nk, axis=1)
     mu = np.repeat(props["shear_modulus_pa"][tind, None], nk, axis=1)
     rho = np.repeat(props["density_kg_m3"][tind, None], nm, axis=1)
-    if pml is None:
-        (rows, cols), k_data, *_ = _stiffness._assemble(basis_k, lam=lam, mu=mu)
-        (rows_m, cols_m), m_data, *_ = _mass._assemble(basis_m, rho=rho)
-    else:
-        inverse, det = pml.jacobian(basis_k.global_coordinates().value)
-        (rows, cols), k_data, *_ = _stiffness_stretched._assemble(
-            basis_k, lam=lam, mu=mu, jinv_xx=inverse[0, 0], jinv_xy=inverse[0, 1], jinv_yy=inverse[1, 1],
-            jinv_zz=inverse[2, 2], detj=det)
-        _, det_m = pml.jacobian(basis_m.global_coordinates().value)
-        (rows_m, cols_m), m_data, *_ = _mass_stretched._assemble(basis_m, rho=rho, detj=det_m)
-    if not (np.array_equal(rows, rows_m) and np.array_equal(cols, cols_m)):
-        raise RuntimeError("scikit-fem returned different triplet orders for K and M")
+    (rows, cols), k_data, m_data = _local_matrices(basis_k, basis_m, lam, mu, rho, pml)
     xi = props["damping_ratio"][tind]
     # Triplets are ordered (local j, local i, element): the element index runs fastest.
     k_local = k_data.reshape(nbfun * nbfun, tind.size)

@@ -276,9 +276,10 @@ class CylindricalPML:
         return offset, factor
 
     def active(self, points: np.ndarray) -> np.ndarray:
-        """Where the stretch acts: ``r > study_radius_m`` or ``z > study_length_m`` at ``points`` (3, ...)."""
+        """Where the stretch acts: ``r > study_radius_m`` or ``z > study_length_m`` at ``points`` (3, ...),
+        beyond a round-off margin (1e-9 relative: the nodes a mesher puts on the inner faces)."""
         x, y, z = np.asarray(points, dtype=float)
-        return (np.hypot(x, y) > self.study_radius_m) | (z > self.study_length_m)
+        return (np.hypot(x, y) > self.study_radius_m * (1 + 1e-9)) | (z > self.study_length_m * (1 + 1e-9))
 
     def jacobian(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``J^-1`` (3, 3, ...) and ``det J`` (...) of the stretch ``x -> x~`` at ``points`` (3, ...).
