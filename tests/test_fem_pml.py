@@ -88,7 +88,7 @@ def test_stretched_assembly_is_the_stretched_weak_form(order):
         assert abs(a - b).max() <= 1e-12 * abs(b).max()
 
 
-def column_top(order, absorbing, frequency_hz=100.0, study_m=5.0, layer_m=2.0, dz=0.25, width=0.25):
+def column_top(order, absorbing, frequency_hz=100.0, study_m=5.0, layer_m=2.0, dz=0.25, width=0.25, tolerance=0.01):
     """u_z at z = 0 and z = study/2 of a laterally confined column along z under a unit axial force at
     z = 0, fixed at its far end behind an absorbing zone (PML or graded) over ``z > study_m``."""
     length = study_m + layer_m
@@ -98,7 +98,7 @@ def column_top(order, absorbing, frequency_hz=100.0, study_m=5.0, layer_m=2.0, d
         ("x0", lambda x: np.isclose(x[0], 0)), ("x1", lambda x: np.isclose(x[0], width)),
         ("y0", lambda x: np.isclose(x[1], 0)), ("y1", lambda x: np.isclose(x[1], width)),
         ("near", lambda x: np.isclose(x[2], 0)), ("far", lambda x: np.isclose(x[2], length)))}
-    damping = DampingModel(kind="hysteretic")
+    damping = DampingModel(kind="hysteretic", pml_reflection_tolerance=tolerance)
     if absorbing == "pml":
         stretch = pml_stretch_length_m(damping.pml_reflection_tolerance, band_min_hz=frequency_hz,
                                        fastest_p_wave_speed_m_s=SAND.pressure_wave_speed_m_s)
@@ -126,16 +126,20 @@ def column_top(order, absorbing, frequency_hz=100.0, study_m=5.0, layer_m=2.0, d
     return [u[ops.dofs.nodal_dofs[2, n]].mean() for n in nodes]
 
 
-def test_pml_absorbs_the_outgoing_p_wave_of_a_column_where_the_graded_zone_of_the_same_size_reflects():
+@pytest.mark.parametrize("tolerance", [0.01, 0.001])
+def test_pml_absorbs_the_outgoing_p_wave_of_a_column_where_the_graded_zone_of_the_same_size_reflects(tolerance):
     """Closed form of the semi-infinite column: ``u_z = -i exp(-i k z) / (k M* A)`` for 1 N along +z
-    (``exp(+i w t)``); a 2 m layer is 0.27 P wavelengths at 100 Hz."""
+    (``exp(+i w t)``); a 2 m layer is 0.27 P wavelengths at 100 Hz. A wave reflected with ``R`` changes
+    the driven end's displacement by about ``2 R`` (``(1 + R') / (1 - R')``), so the PML, designed for
+    ``|R| = tolerance``, must be within ``2 tolerance``, and follow the tolerance down."""
     frequency, study = 100.0, 5.0
     modulus = (SAND.lame_lambda_pa + 2 * SAND.shear_modulus_pa) * (1 + 2j * SAND.damping_ratio)
     k = 2 * np.pi * frequency * np.sqrt(SAND.density_kg_m3 / modulus)
     exact = [-1j * np.exp(-1j * k * z) / (k * modulus * 0.25**2) for z in (0.0, study / 2)]
-    errors = {kind: max(abs(u - e) / abs(e) for u, e in zip(column_top(2, kind), exact)) for kind in ("pml", "graded")}
-    assert errors["pml"] < 0.01
-    assert errors["graded"] > 10 * errors["pml"]
+    errors = {kind: max(abs(u - e) / abs(e) for u, e in zip(column_top(2, kind, tolerance=tolerance), exact))
+              for kind in ("pml", "graded")}
+    assert errors["pml"] < 2 * tolerance
+    assert errors["graded"] > 0.2 > 10 * errors["pml"]
 
 
 def test_band_pml_from_the_mesh_layout_and_its_errors():
