@@ -361,10 +361,6 @@ class ModelExtent:
         Soil study area beyond the lining, radially, m.
     study_length_m : float, default: 10.0
         Study area along the axis from the transverse symmetry plane, m.
-    absorbing : {"graded", "pml"}, default: "graded"
-        What absorbs the outgoing waves (``docs/fem.md``): ``"graded"``, the paper's zone of damping
-        rising with depth; ``"pml"``, a perfectly matched layer (complex stretch of the radius and
-        the axial coordinate, fixed per band).
     absorbing_thickness_m : float or "auto", default: "auto"
         Thickness of the absorbing zone around the study area, m. ``"auto"``: graded, one P
         wavelength of the fastest layer at the lowest frequency the mesh serves, capped at
@@ -372,13 +368,17 @@ class ModelExtent:
         soil size bound (also capped).
     absorbing_thickness_cap_m : float, default: 5.0
         Upper limit of the ``"auto"`` thickness, m.
+    absorbing : {"graded", "pml"}, default: "graded"
+        What absorbs the outgoing waves (``docs/fem.md``): ``"graded"``, the paper's zone of damping
+        rising with depth; ``"pml"``, a perfectly matched layer (complex stretch of the radius and
+        the axial coordinate, fixed per band).
     """
 
     study_radial_m: float = 5.0
     study_length_m: float = 10.0
-    absorbing: str = "graded"
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
+    absorbing: str = "graded"
 
     def __post_init__(self):
         object.__setattr__(self, "study_radial_m",
@@ -574,9 +574,9 @@ class FullSpaceDomain:
     material: Material
     study_radius_m: float = 5.0
     study_length_m: float | None = None
-    absorbing: str = "graded"
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
+    absorbing: str = "graded"
 
     def __post_init__(self):
         if not isinstance(self.material, Material):
