@@ -42,7 +42,7 @@ logger = logging.getLogger("absorbing_reflection")
 
 SOIL = {"shear_wave_speed_m_s": 400.0, "poisson_ratio": 0.3, "density_kg_m3": 2000.0}
 DAMPING_RATIO = 0.03
-COLUMNS = ("band_hz", "frequency_hz", "thickness_m", "absorbing", "free_dofs", "max_relative_error",
+COLUMNS = ("band_hz", "frequency_hz", "thickness_m", "absorbing", "pml_reflection_tolerance", "free_dofs", "max_relative_error",
            "rms_relative_error", "reflection_bound", "model_wall_s")
 
 
@@ -67,6 +67,8 @@ def main(argv=None) -> list[dict]:
                         help="cap of the size bound, m (default 1: the points at 1 m are in the near field)")
     parser.add_argument("--thicknesses-m", type=float, nargs="*", default=None,
                         help="zone thicknesses to mesh, m (default: the graded and the PML \"auto\")")
+    parser.add_argument("--pml-reflection-tolerance", type=float, default=DampingModel().pml_reflection_tolerance,
+                        help="the PML's design reflection at the band's lowest frequency (default 0.01)")
     args = parser.parse_args(argv)
     if not args.study_radius_m > 0 or not args.max_element_size_m > 0:
         parser.error("--study-radius-m and --max-element-size-m must be > 0 (m)")
@@ -75,7 +77,7 @@ def main(argv=None) -> list[dict]:
 
     material = Material.from_shear_wave_speed("soil", damping_ratio=DAMPING_RATIO, **SOIL)
     medium = FullSpace(loss_factor=2 * DAMPING_RATIO, **SOIL)
-    damping = DampingModel(kind="hysteretic")
+    damping = DampingModel(kind="hysteretic", pml_reflection_tolerance=args.pml_reflection_tolerance)
     points = comparison_points(args.study_radius_m, 1.0, 0.5)
     edge = np.array([[0.0, 0.0, args.study_radius_m]])
     rows = []
@@ -111,7 +113,8 @@ def main(argv=None) -> list[dict]:
                 dofs = model.problem.size
                 model.close()
                 for f, largest, rms, bound in results:
-                    row = dict(zip(COLUMNS, (f"{low:g}-{high:g}", f, float(thickness), kind, dofs, largest, rms,
+                    row = dict(zip(COLUMNS, (f"{low:g}-{high:g}", f, float(thickness), kind, args.pml_reflection_tolerance,
+                                             dofs, largest, rms,
                                              bound, wall)))
                     rows.append(row)
                     logger.info("%s", row)
