@@ -188,3 +188,24 @@ def test_model_absorbing_key_is_checked_and_sets_the_auto_thickness():
     assert graded.absorbing == "graded" and graded.absorbing_thickness_m == pytest.approx(5.0)
     assert pml.absorbing == "pml" and pml.band_min_hz == 61.0
     assert pml.absorbing_thickness_m == pytest.approx(PML_ELEMENTS * rule.bound_m)
+
+
+def test_absorbing_reflection_script_solves_both_kinds_on_the_same_mesh(tmp_path):
+    import csv
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "absorbing_reflection.py"
+    spec = importlib.util.spec_from_file_location("absorbing_reflection", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    rows = script.main(["--out", str(tmp_path), "--bands", "20:40", "--study-radius-m", "1.5",
+                        "--element-order", "1", "--thicknesses-m", "1.5"])
+    with open(tmp_path / "absorbing_reflection.csv") as handle:
+        written = list(csv.DictReader(handle))
+    assert len(rows) == len(written) == 4
+    assert {r["absorbing"] for r in written} == {"graded", "pml"}
+    assert len({r["free_dofs"] for r in written}) == 1  # the same mesh for both
+    assert all(float(r["max_relative_error"]) >= 0 for r in written)
+    with pytest.raises(SystemExit):
+        script.main(["--out", str(tmp_path), "--bands", "40:20"])
