@@ -40,8 +40,8 @@ Examples::
     python scripts/fem25d_frf.py --field-hz 20 60 --field-distances-m 0 5 10 --out /tmp/field  # ParaView
 
 Field mode (``--field-hz``): the response over the whole cross-section at the given frequencies
-and longitudinal distances, ``OUT/section_field.vtu`` (``fem.fem25d.field``; u_x and u_y, the
-axial component is not written), one factorisation per sampled wavenumber.
+and longitudinal distances, ``OUT/section_field.vtu`` (``fem.fem25d.field``; u_x, u_y and the
+axial u_z), one factorisation per sampled wavenumber.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--field-hz", type=float, nargs="+", default=None, metavar="F_HZ",
                         help="instead of the FRF sweep: the response field over the section at these "
                              "frequencies (one band), written for ParaView as OUT/section_field.vtu "
-                             "(amplitude and phase of u_x, u_y per frequency and distance)")
+                             "(amplitude and phase of u_x, u_y, u_z per frequency and distance)")
     parser.add_argument("--field-distances-m", type=float, nargs="+", default=[0.0, 5.0, 10.0, 20.0],
                         metavar="D_M", help="--field-hz: longitudinal distances from the load, m "
                                             "(default: 0 5 10 20)")

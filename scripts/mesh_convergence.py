@@ -20,20 +20,26 @@ edge) with the Gmsh target size scaled (the site's ``[mesh] size_factor`` is the
 distances 0 to the study length. Cost per level: tetrahedra, free dofs, assembly, solver analysis
 and per-frequency time, PARDISO's memory estimate and the process's peak memory so far.
 
-``fem2.5d``: one band (0, f_max] (default f_max: the site's ``[fem] frequency_max_hz``), with
-every element size of the cross-section scaled by the factor (1 = the defaults of
-``Fem25dSettings``): node spacing per S wavelength, the largest element and the grading;
-elements through the lining, across the half footprint and through the PML are the defaults
-divided by the factor, to the nearest integer. Wavenumber sampling, reduced-basis solver and
-distance step are those of the site's 2.5D job (`fem.soil_model`) at every level, so only the
-mesh changes. Two more runs on the default mesh vary what the mesh does not: the wavenumber
-sampling (every step halved and the range to 1.5 x k_max) and the PML (1.5 x thicker, at the
-same element size, stretched 1.5 x further). Their differences to the default run, beside the
-mesh error of the default against the extrapolated reference, say which of the three limits the
-accuracy at each frequency. Distances 0 to ``--max-distance-m``; the CSV adds the pointwise
-error ``max_d |H(d) - H_ref(d)| / |H_ref(d)|``, which weighs the far invert as much as the
-driving point. Cost per level: triangles, unknowns, set-up (mesh, assembly, analysis), seconds
-per frequency, wavenumbers and factorisations per frequency, peak memory of the process so far.
+``fem2.5d``: the site's 2.5D job (`fem.soil_model`: band edges, distance step, solver), each
+frequency on the mesh and PML of its own band as in a production sweep (the band edges of
+``Fem25dSettings`` below ``--f-max-hz``, then f_max; a band's PML is stretched for the lowest
+frequency compared in it), with every element size of the cross-section scaled by the factor
+(1 = the defaults of ``Fem25dSettings``): node spacing per S wavelength, the largest element and
+the grading; elements through the lining, across the half footprint and through the PML are the
+defaults divided by the factor, to the nearest integer (exactly for 2, 1, 2/3, 1/2, 2/5: other
+factors are warned about, since they scale the mesh unevenly and blur the order). What the mesh
+does not control is held tighter than the mesh error at every level: the wavenumber sampling's
+transform tolerance, the PML's reflection tolerance and the reduced basis' residual tolerance
+are the defaults divided by ``--tolerance-divisor`` (10), and the wavenumber range reaches
+1.5 x further, the same at every level, so the level-to-level differences are the mesh's alone.
+Two sub-studies on the default mesh then put back, one at a time, the default sampling (transform
+tolerance and range) and the default PML; their differences to the default mesh's level, beside
+the default level's mesh error against the extrapolated reference, say which of the three limits
+the accuracy of the default settings at each frequency. Distances 0 to ``--max-distance-m``; the
+CSV adds the pointwise error ``max_d |H(d) - H_ref(d)| / |H_ref(d)|``, which weighs the far
+invert as much as the driving point. Cost per level: triangles and unknowns of the top band's
+mesh, set-up (mesh, assembly, analysis), seconds per frequency, wavenumbers and factorisations
+per frequency, peak memory of the process so far.
 
 Writes ``convergence.csv`` (one row per level, units in the headers), ``accuracy.csv`` (one row
 per frequency: observed order, the default level's error against the reference and, for 2.5D,
@@ -44,7 +50,7 @@ against frequency) and prints the tables.
 Example
 -------
 python scripts/mesh_convergence.py --model fem2.5d --out results/turin/convergence_25d
-python scripts/mesh_convergence.py --model fem2.5d --f-max-hz 60 --frequencies-hz 20 40 60 --size-factors 2 1.5 1 0.75 0.5
+python scripts/mesh_convergence.py --model fem2.5d --site sites/turin_surface.toml --size-factors 2 1 0.667 --out results/convergence_25d_turin_surface
 python scripts/mesh_convergence.py --model fem3d --f-max-hz 30 --frequencies-hz 10 20 30 --size-factors 1.2 0.9 0.7 0.57
 """
 
@@ -67,8 +73,11 @@ import numpy as np
 
 from coupling._console import configure_logging
 
-#: Default levels of the 2.5D study, multiples of the default element sizes (coarse to fine).
-SIZE_FACTORS_25D = (2.0, 1.5, 1.0, 0.75, 0.5)
+logger = logging.getLogger(__name__)
+
+#: Default levels of the 2.5D study, multiples of the default element sizes (coarse to fine):
+#: they divide the default element counts (2, 2, 8) exactly, so every size scales alike.
+SIZE_FACTORS_25D = (2.0, 1.0, 0.5)
 
 
 def observed_order(h: np.ndarray, lines: np.ndarray) -> np.ndarray:
@@ -196,6 +205,10 @@ def main(argv=None) -> int:
                              + ", ".join(f"{s:g}" for s in SIZE_FACTORS_25D) + ")")
     parser.add_argument("--max-distance-m", type=float, default=None,
                         help="fem2.5d only: largest distance along the invert compared, m (default: 20)")
+    parser.add_argument("--tolerance-divisor", type=float, default=None,
+                        help="fem2.5d only: the mesh levels run with the transform, PML reflection and reduced-basis "
+                             "tolerances of the defaults divided by this (default 10), so that the sampling and the "
+                             "PML err less than the mesh; the sub-studies put the defaults back one at a time")
     parser.add_argument("--out", type=Path, default=Path("results/convergence"),
                         help="output directory (default: results/convergence, relative to the current folder)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
@@ -221,6 +234,9 @@ def main(argv=None) -> int:
         if args.max_distance_m is not None:
             sys.exit("mesh_convergence.py: --max-distance-m applies to --model fem2.5d only; the 3D FRFs end at "
                      "the site's study length")
+        if args.tolerance_divisor is not None:
+            sys.exit("mesh_convergence.py: --tolerance-divisor applies to --model fem2.5d only (the 3D model has "
+                     "no wavenumber sampling or PML tolerance)")
         return _study_3d(args, site)
     return _study_25d(args, site)
 
@@ -334,25 +350,41 @@ def scaled_settings(base, size_factor: float):
                    pml_elements=count(base.pml_elements))
 
 
-def finer_sampling(settings):
-    """`settings` with the wavenumber sampling refined: every step halved, the geometric growth
-    halved, and the range extended to 1.5 x k_max (`fem.fem25d.WavenumberSampling`)."""
+def counts_scale_exactly(base, size_factor: float) -> bool:
+    """True if ``size_factor`` divides the element counts of ``base`` (lining, half footprint,
+    PML) to integers, so that `scaled_settings` scales every element size alike."""
+    return all(abs(n / size_factor - round(n / size_factor)) < 1e-9
+               for n in (base.lining_elements, base.footprint_elements, base.pml_elements))
+
+
+def tightened(settings, divisor: float):
+    """`settings` with what the mesh does not control held tighter: the transform tolerance of the
+    wavenumber sampling, the PML's reflection tolerance and the reduced basis' residual tolerance
+    divided by ``divisor``, and the wavenumber range ``k_max`` 1.5 x further (the error control
+    refines inside the range only). The PML's estimated reflection ``exp(-2 q ell)`` is the
+    tolerance, so its error falls by about ``divisor``; the transform's estimated error by the
+    same (`fem.fem25d.wavenumbers.refine_for_transform`)."""
     sampling = settings.sampling
-    return replace(settings, sampling=replace(
-        sampling, resolution=sampling.resolution / 2, low_step=sampling.low_step / 2,
-        growth=1 + (sampling.growth - 1) / 2, phase_step_rad=sampling.phase_step_rad / 2,
-        footprint_periods=1.5 * sampling.footprint_periods))
+    return replace(settings, sampling=replace(sampling, transform_tolerance=sampling.transform_tolerance / divisor,
+                                              footprint_periods=1.5 * sampling.footprint_periods),
+                   pml_reflection_tolerance=settings.pml_reflection_tolerance / divisor,
+                   reduced_tolerance=settings.reduced_tolerance / divisor)
 
 
-def larger_pml(settings):
-    """`settings` with a PML 1.5 x thicker at the same element size, stretched 1.5 x further (a
-    fixed stretch times 1.5; an error-controlled one through its reflection tolerance, since the
-    estimated reflection ``exp(-2 q ell)`` of a 1.5 x longer stretch is the tolerance to the 1.5)."""
-    stretch = ({"pml_stretch_wavelengths": 1.5 * settings.pml_stretch_wavelengths}
-               if settings.pml_stretch_wavelengths is not None
-               else {"pml_reflection_tolerance": settings.pml_reflection_tolerance ** 1.5})
-    return replace(settings, pml_thickness_m=1.5 * settings.pml_thickness_m,
-                   pml_elements=max(1, round(1.5 * settings.pml_elements)), **stretch)
+def sub_study_settings(tight, default) -> dict:
+    """The two sub-studies on the default mesh: the mesh level's settings ``tight`` with the
+    default's wavenumber sampling (``"sampling"``) or the default's PML (``"pml"``) put back."""
+    return {"sampling": replace(tight, sampling=default.sampling),
+            "pml": replace(tight, pml_reflection_tolerance=default.pml_reflection_tolerance,
+                           pml_stretch_wavelengths=default.pml_stretch_wavelengths)}
+
+
+def band_edges(f_max_hz: float) -> tuple[float, ...]:
+    """The 2.5D job's band edges (``Fem25dSettings``) below ``f_max_hz``, then ``f_max_hz``."""
+    from fem.fem25d import Fem25dSettings
+
+    edges = Fem25dSettings().band_upper_edges_hz
+    return tuple(e for e in edges if e < f_max_hz * (1 - 1e-9)) + (float(f_max_hz),)
 
 
 def _lines_25d(result) -> np.ndarray:
@@ -367,6 +399,7 @@ def _study_25d(args, site: dict) -> int:
     from fem.settings import FemSettings
 
     max_distance = 20.0 if args.max_distance_m is None else args.max_distance_m
+    divisor = 10.0 if args.tolerance_divisor is None else args.tolerance_divisor
     factors = sorted(set(args.size_factors or SIZE_FACTORS_25D), reverse=True)  # coarse to fine
     try:
         fem = FemSettings.from_site(site)
@@ -381,47 +414,61 @@ def _study_25d(args, site: dict) -> int:
         if any(not (math.isfinite(s) and s > 0) for s in factors) or len(factors) < 2:
             raise ValueError(f"--size-factors must be at least two distinct finite numbers > 0 (1 = the default "
                              f"2.5D element sizes), got {args.size_factors}")
-        # The site's 2.5D settings (as `fem.soil_model` makes them), one band sized for f_max,
-        # the bands solved in this process so that the timings are of one core.
-        base = Fem25dSettings(distance_step_m=fem.distance_step_m, max_distance_m=max_distance,
-                              band_upper_edges_hz=(args.f_max_hz,), workers=1)
-        levels_settings = [scaled_settings(base, s) for s in factors]
+        if not (math.isfinite(divisor) and divisor >= 1):
+            raise ValueError(f"--tolerance-divisor must be a finite number >= 1 (1: the mesh levels at the default "
+                             f"tolerances), got {divisor}; use e.g. 10")
+        # The site's 2.5D settings (as `fem.soil_model` makes them), with its bands up to f_max
+        # solved in this process so that the timings are of one core.
+        default = Fem25dSettings(distance_step_m=fem.distance_step_m, max_distance_m=max_distance,
+                                 band_upper_edges_hz=band_edges(args.f_max_hz), workers=1)
+        tight = tightened(default, divisor)
+        levels_settings = [scaled_settings(tight, s) for s in factors]
     except (ValueError, TypeError) as err:
         sys.exit(f"mesh_convergence.py: {err}")
+    uneven = [s for s in factors if not counts_scale_exactly(default, s)]
+    if uneven:
+        logger.warning("size factors %s do not divide the element counts (lining %d, footprint %d, PML %d): those "
+                       "levels scale the mesh unevenly and blur the observed order; 2, 1, 2/3, 1/2 divide them",
+                       ", ".join(f"{s:g}" for s in uneven), default.lining_elements, default.footprint_elements,
+                       default.pml_elements)
     frequencies = np.unique(args.frequencies_hz)
     levels = []
     for factor, settings in zip(factors, levels_settings):
         result = compute_section_frf(section, frequencies, settings=settings, progress=args.verbose)
-        (band,) = result.stats["bands"]
-        per_frequency = (band["seconds"] - band["setup_s"]) / frequencies.size
-        levels.append({"label": f"size_factor {factor:.3g}: {band['n_elements']} triangles, {band['n_dofs']} dofs",
-                       "size_factor": factor, "nodes_per_wavelength": settings.nodes_per_wavelength,
+        bands = result.stats["bands"]
+        top = bands[-1]
+        setup = sum(band["setup_s"] for band in bands)
+        per_frequency = (sum(band["seconds"] for band in bands) - setup) / frequencies.size
+        levels.append({"label": f"size_factor {factor:.3g}: {top['n_elements']} triangles, {top['n_dofs']} dofs",
+                       "size_factor": factor, "counts_exact": counts_scale_exactly(default, factor),
+                       "nodes_per_wavelength": settings.nodes_per_wavelength,
                        "lining_elements": settings.lining_elements, "footprint_elements": settings.footprint_elements,
-                       "pml_elements": settings.pml_elements, "triangles": band["n_elements"],
-                       "dofs": band["n_dofs"], "setup_s": band["setup_s"], "solve_s_per_frequency": per_frequency,
+                       "pml_elements": settings.pml_elements, "triangles_top_band": top["n_elements"],
+                       "dofs_top_band": top["n_dofs"], "setup_s": setup,
+                       "solve_s_per_frequency": per_frequency,
                        "wavenumbers_per_frequency": float(result.stats["wavenumbers"].mean()),
                        "factorisations_per_frequency": float(result.stats["solves"].mean()),
-                       "solver": band["solver"],
+                       "solver": top["solver"],
                        "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
                        "invert": result.invert_m_per_n, "lines": _lines_25d(result)})
-        print(f"level {factor:.3g}: {band['n_elements']} triangles, {band['n_dofs']} dofs, "
+        print(f"level {factor:.3g}: {top['n_elements']} triangles, {top['n_dofs']} dofs in the top band, "
               f"{per_frequency:.1f} s per frequency", flush=True)
     distance = result.distance_m
     analysis = _analyse(levels, frequencies, 1.0)
-    # What the mesh does not control, on the default mesh: the wavenumber sampling and the PML.
-    default = analysis["default"]
-    default_settings = levels_settings[levels.index(default)]
-    variants = {"sampling": finer_sampling(default_settings), "pml": larger_pml(default_settings)}
+    # What the mesh does not control, on the default mesh: the default sampling, then the
+    # default PML put back into the mesh level's settings.
+    default_level = analysis["default"]
+    default_mesh = scaled_settings(tight, default_level["size_factor"])
     budget = {}
-    for name, settings in variants.items():
+    for name, settings in sub_study_settings(default_mesh, default).items():
         varied = compute_section_frf(section, frequencies, settings=settings, progress=args.verbose)
-        budget[name] = line_error(default["lines"], _lines_25d(varied))
-        print(f"variant {name}: difference to the default run {budget[name].max():.2e} (largest over "
-              "the frequencies)", flush=True)
+        budget[name] = line_error(_lines_25d(varied), default_level["lines"])
+        print(f"sub-study {name} (the default {name} on the default mesh): difference to the mesh level "
+              f"{budget[name].max():.2e} (largest over the frequencies)", flush=True)
 
     args.out.mkdir(parents=True, exist_ok=True)
-    columns = ["size_factor", "nodes_per_wavelength", "lining_elements", "footprint_elements", "pml_elements",
-               "triangles", "dofs", "setup_s", "solve_s_per_frequency", "wavenumbers_per_frequency",
+    columns = ["size_factor", "counts_exact", "nodes_per_wavelength", "lining_elements", "footprint_elements",
+               "pml_elements", "triangles_top_band", "dofs_top_band", "setup_s", "solve_s_per_frequency", "wavenumbers_per_frequency",
                "factorisations_per_frequency", "solver", "peak_gb"]
     with open(args.out / "convergence.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
@@ -433,18 +480,20 @@ def _study_25d(args, site: dict) -> int:
     _write_accuracy(args.out, frequencies, analysis, budget)
     names = ", ".join(["invert", *(r.name for r in section.receivers)])
     plot_mesh_convergence(args.out / "convergence.png", frequency_hz=frequencies, levels=levels,
-                          default_size_factor=default["size_factor"], order=analysis["slowest_order"],
-                          budget={"mesh": default["error"], **budget},
-                          title=f"fem2.5d, P{levels_settings[0].element_order}, f_max {args.f_max_hz:g} Hz, "
+                          default_size_factor=default_level["size_factor"], order=analysis["slowest_order"],
+                          budget={"mesh": default_level["error"], **budget},
+                          title=f"fem2.5d, P{levels_settings[0].element_order}, bands to {args.f_max_hz:g} Hz, "
+                                f"tolerances / {divisor:g}, "
                                 f"0-{distance[-1]:g} m, lines: {names}")
-    print(f"fem2.5d, P{levels_settings[0].element_order}, one band to f_max {args.f_max_hz:g} Hz, distances "
-          f"0-{distance[-1]:g} m; error = max over the invert line and the receivers of max_d |H - H_ref| / "
+    print(f"fem2.5d, P{levels_settings[0].element_order}, bands to "
+          + ", ".join(f"{e:g}" for e in default.band_upper_edges_hz) + f" Hz, distances "
+          f"0-{distance[-1]:g} m; mesh levels at the default tolerances / {divisor:g}; error = max over the invert line and the receivers of max_d |H - H_ref| / "
           "max_d |H_ref| (H_ref Richardson-extrapolated, accuracy.csv);\n"
           "pointwise = max_d |H(d) - H_ref(d)| / |H_ref(d)|, the largest over the frequencies")
-    print("size_factor  triangles     dofs  setup_s  s/freq  solves/freq  peak_GB  "
-          + "  ".join(f"err@{f:g}Hz" for f in frequencies) + "  pointwise")
+    print("size_factor  triangles*    dofs*  setup_s  s/freq  solves/freq  peak_GB  "
+          + "  ".join(f"err@{f:g}Hz" for f in frequencies) + "  pointwise   (* top band)")
     for level in levels:
-        print(f"{level['size_factor']:11.3g}  {level['triangles']:9d}  {level['dofs']:7d}  {level['setup_s']:7.1f}  "
+        print(f"{level['size_factor']:11.3g}  {level['triangles_top_band']:9d}  {level['dofs_top_band']:7d}  {level['setup_s']:7.1f}  "
               f"{level['solve_s_per_frequency']:6.2f}  {level['factorisations_per_frequency']:11.1f}  "
               f"{level['peak_gb']:7.2f}  " + "  ".join(f"{e:9.2e}" for e in level["error"])
               + f"  {level['pointwise_error'].max():9.2e}")

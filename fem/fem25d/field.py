@@ -3,13 +3,15 @@
 `compute_soil_frf` keeps only the footprint average and the receivers; this solves the section of
 one band again, one factorisation per sampled wavenumber (the reduced basis of the sweep keeps
 no full vectors), expands each solution onto the whole section and transforms it to the chosen
-longitudinal distances with the same Filon cosine weights as the sweep. The in-section
-components ``u_x`` and ``u_y`` are even in ``z`` and come out exactly as the receivers do (tested:
-the field at a receiver point equals the sweep's receiver receptance); the axial component
-``u_z`` is odd in ``z`` and would need the sine transform, which the FRF sweep does not use: it
-is not written. `write_section_field` writes the field through meshio (``.vtu`` / ``.xdmf``) on
-the section's vertices, with the amplitude and phase of ``u_x`` and ``u_y`` per frequency and
-distance and the mesh regions.
+longitudinal distances. The in-section components ``u_x`` and ``u_y`` are even in ``z``: the
+same Filon cosine weights as the sweep (`cosine_transform_weights`). The axial component is odd
+in ``z``: the section solves for ``w`` with ``u^_z = -i w`` (`fem.fem25d.operators`), ``w`` odd in
+``k``, so ``u_z(d) = 1/(2 pi) int -i w(k) exp(-i k d) dk = -1/pi int_0^inf w(k) sin(k d) dk``,
+by the Filon sine weights on the same samples (`sine_transform_weights`). All three are checked
+against the footprint-averaged Stokes solution of the full space (`tests/test_fem25d_field.py`).
+`write_section_field` writes the field through meshio (``.vtu`` / ``.xdmf``) on the section's
+vertices, with the amplitude and phase of ``u_x``, ``u_y`` and ``u_z`` per frequency and distance
+and the mesh regions.
 
 Cost: a factorisation per wavenumber (about 200 per frequency for Turin, 40-60 ms each at 14k
 unknowns): seconds to a minute per frequency; the memory of one band.
@@ -28,7 +30,7 @@ from .model import SectionModel
 from .operators import assemble_operators
 from .settings import Fem25dSettings
 from .solvers import make_solver
-from .wavenumbers import cosine_transform_weights, sinc, wavenumber_grid
+from .wavenumbers import cosine_transform_weights, sinc, sine_transform_weights, wavenumber_grid
 
 __all__ = ["section_field", "write_section_field"]
 
@@ -37,7 +39,7 @@ logger = logging.getLogger(__name__)
 
 def section_field(model: SectionModel, frequencies_hz, distances_m, *,
                   settings: Fem25dSettings | None = None):
-    """``u_x`` and ``u_y`` (m/N) at every vertex of the section mesh, per frequency and distance.
+    """``u_x``, ``u_y`` and ``u_z`` (m/N) at every vertex of the section mesh, per frequency and distance.
 
     Parameters
     ----------
@@ -53,8 +55,9 @@ def section_field(model: SectionModel, frequencies_hz, distances_m, *,
     Returns
     -------
     (SectionMesh, ndarray)
-        The section mesh and ``u`` of shape ``(nf, nd, nvertices, 2)``, complex, per newton of
-        the unit vertical load spread over the pad footprint (FEM axes: x across, y up).
+        The section mesh and ``u`` of shape ``(nf, nd, nvertices, 3)``, complex, per newton of
+        the unit vertical load spread over the pad footprint (FEM axes: x across, y up, z along
+        the axis, positive towards the distance ``d``; time dependence ``exp(+i omega t)``).
     """
     import skfem
 
@@ -85,22 +88,26 @@ def section_field(model: SectionModel, frequencies_hz, distances_m, *,
     points = section.skfem.p
     reach = float(np.max(np.hypot(points[0] - load_x, points[1] - load_y)))
     solver = make_solver(operators.pattern, settings.solver)
-    out = np.empty((frequency.size, distance.size, vertices.size, 2), dtype=complex)
+    out = np.empty((frequency.size, distance.size, vertices.size, 3), dtype=complex)
     try:
         for i, f in enumerate(frequency):
             omega = 2 * math.pi * f
             k = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
                                 footprint_length_m=model.footprint_length_m, receiver_distance_m=reach,
                                 sampling=settings.sampling)
-            spectra = np.empty((k.size, vertices.size, 2), dtype=complex)
+            spectra = np.empty((k.size, vertices.size, 3), dtype=complex)
             full = np.zeros(3 * n, dtype=complex)
             for j, kj in enumerate(k):
                 solver.factor(operators.values(kj, omega, upper=solver.takes_upper))
                 full[operators.free_dofs] = solver.solve(operators.load)
                 spectra[j, :, 0] = full[vertices]
                 spectra[j, :, 1] = full[n + vertices]
-            weights = cosine_transform_weights(k, distance) * sinc(0.5 * k * model.footprint_length_m)
-            out[i] = np.einsum("dk,kvc->dvc", weights, spectra)
+                spectra[j, :, 2] = full[2 * n + vertices]  # w, with u^_z = -i w
+            load = sinc(0.5 * k * model.footprint_length_m)
+            even = cosine_transform_weights(k, distance) * load
+            odd = -sine_transform_weights(k, distance) * load  # u_z(d) = -1/pi int w sin(kd) dk
+            out[i, :, :, :2] = np.einsum("dk,kvc->dvc", even, spectra[:, :, :2])
+            out[i, :, :, 2] = odd @ spectra[:, :, 2]
             logger.info("2.5D section field: %g Hz, %d wavenumbers, %d vertices", f, k.size, vertices.size)
     finally:
         solver.release()
@@ -110,9 +117,10 @@ def section_field(model: SectionModel, frequencies_hz, distances_m, *,
 def write_section_field(section, frequencies_hz, distances_m, field_m_per_n: np.ndarray, path) -> Path:
     """Write the section field of `section_field` for ParaView (meshio; ``.vtu`` or ``.xdmf``).
 
-    Point fields ``u_amplitude_m_per_n_FHz_Dm`` and ``u_phase_deg_FHz_Dm`` (components x, y and
-    a zero z, FEM axes; phase of ``exp(+i omega t)``) for each frequency ``F`` and distance ``D``
-    (``%g``), on the section's vertices in the plane z = 0; cell field ``region``.
+    Point fields ``u_amplitude_m_per_n_FHz_Dm`` and ``u_phase_deg_FHz_Dm`` (components x, y, z,
+    FEM axes; phase of ``exp(+i omega t)``) for each frequency ``F`` and distance ``D`` (``%g``),
+    on the section's vertices in the plane z = 0 (the section at distance ``D`` drawn in place);
+    cell field ``region``.
 
     Returns
     -------
@@ -127,7 +135,7 @@ def write_section_field(section, frequencies_hz, distances_m, field_m_per_n: np.
     distance = np.atleast_1d(np.asarray(distances_m, dtype=float))
     mesh = section.skfem
     u = np.asarray(field_m_per_n)
-    expected = (frequency.size, distance.size, mesh.p.shape[1], 2)
+    expected = (frequency.size, distance.size, mesh.p.shape[1], 3)
     if u.shape != expected:
         raise ValueError(f"field_m_per_n must have shape {expected} (frequencies, distances, vertices, "
                          f"components), got {u.shape}")
@@ -136,9 +144,8 @@ def write_section_field(section, frequencies_hz, distances_m, field_m_per_n: np.
     for i, f in enumerate(frequency):
         for j, d in enumerate(distance):
             tag = f"{f:g}Hz_{d:g}m"
-            component = np.column_stack([u[i, j], np.zeros(mesh.p.shape[1])])
-            data[f"u_amplitude_m_per_n_{tag}"] = np.abs(component)
-            data[f"u_phase_deg_{tag}"] = np.degrees(np.angle(component))
+            data[f"u_amplitude_m_per_n_{tag}"] = np.abs(u[i, j])
+            data[f"u_phase_deg_{tag}"] = np.degrees(np.angle(u[i, j]))
     out = meshio.Mesh(points, [("triangle", mesh.t.T)], point_data=data,
                       cell_data={"region": [np.asarray(section.region, dtype=np.int32)]})
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["WavenumberSampling", "wavenumber_grid", "cosine_transform_weights", "sinc", "refine_for_transform",
-           "TransformRefinement"]
+           "TransformRefinement", "sine_transform_weights"]
 
 logger = logging.getLogger(__name__)
 
@@ -366,3 +366,54 @@ def refine_for_transform(
     order = np.argsort(grid)
     report = TransformRefinement(rounds=rounds, initial_samples=k.size, samples=grid.size, error_ratio=ratio)
     return grid[order], values[:, order], fine, report
+
+
+def sine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarray) -> np.ndarray:
+    """Weights ``W`` with ``W[i] @ u^(k) = 1/pi int_0^{k_N} u^(k) sin(k d_i) dk``, for an odd field.
+
+    The counterpart of :func:`cosine_transform_weights` for a field odd in ``z`` (the axial
+    displacement of the 2.5D section under a load even in ``z``: its spectrum is odd in ``k``, and
+    ``1/(2 pi) int u^(k) exp(-i k d) dk = -i/pi int_0^inf u^(k) sin(k d) dk``). ``u^`` is
+    interpolated linearly between the samples and each interval is integrated exactly
+    (``int (k - a)/h sin(kd) dk = -cos(bd)/d + (sin bd - sin ad)/(h d^2)`` and its mirror), with
+    3-point Gauss-Legendre on the same interpolant where ``d h < 0.3`` (the closed form cancels
+    there); at ``d = 0`` the weights are zero.
+
+    Parameters
+    ----------
+    wavenumber_rad_m : (N + 1,) ndarray
+        Strictly increasing samples, the first 0.
+    distance_m : (nd,) ndarray
+        Distances, >= 0.
+
+    Returns
+    -------
+    (nd, N + 1) ndarray
+    """
+    k = np.asarray(wavenumber_rad_m, dtype=float)
+    d = np.asarray(distance_m, dtype=float)
+    if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
+        raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
+    a, b = k[None, :-1], k[None, 1:]
+    h = b - a
+    dd = d[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dsin = 2 * np.cos(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # sin(bd) - sin(ad)
+        w_b = -np.cos(b * dd) / dd + dsin / (h * dd**2)
+        w_a = np.cos(a * dd) / dd - dsin / (h * dd**2)
+    small = (h * dd) < 0.3
+    if np.any(small):
+        nodes, gauss = np.polynomial.legendre.leggauss(3)
+        wa_s = np.zeros_like(h * dd)
+        wb_s = np.zeros_like(h * dd)
+        for t, wt in zip(nodes, gauss):
+            lam = 0.5 * (t + 1)
+            c = 0.5 * h * wt * np.sin((a + lam * h) * dd)
+            wa_s = wa_s + c * (1 - lam)
+            wb_s = wb_s + c * lam
+        w_a = np.where(small, wa_s, w_a)
+        w_b = np.where(small, wb_s, w_b)
+    weights = np.zeros((d.size, k.size))
+    weights[:, :-1] += w_a
+    weights[:, 1:] += w_b
+    return weights / math.pi
