@@ -352,8 +352,9 @@ def scaled_settings(base, size_factor: float):
 
 def counts_scale_exactly(base, size_factor: float) -> bool:
     """True if ``size_factor`` divides the element counts of ``base`` (lining, half footprint,
-    PML) to integers, so that `scaled_settings` scales every element size alike."""
-    return all(abs(n / size_factor - round(n / size_factor)) < 1e-9
+    PML) to integers (within 0.01, so that 0.667 passes for 2/3), so that `scaled_settings`
+    scales every element size alike."""
+    return all(abs(n / size_factor - round(n / size_factor)) < 0.01
                for n in (base.lining_elements, base.footprint_elements, base.pml_elements))
 
 
