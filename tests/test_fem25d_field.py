@@ -112,11 +112,8 @@ def test_all_three_components_match_stokes(field):
     computed = u[0][:, chosen, :]
     scale = np.abs(exact).max(axis=(0, 2))  # per vertex: its largest component over distance
     error = np.abs(computed - exact) / scale[None, :, None]
-    assert error[..., 1].max() < 0.02  # u_y, as the footprint-averaged test above
-    assert error[..., 0].max() < 0.03  # u_x
-    assert error[..., 2].max() < 0.03  # u_z
-    # measured (40 Hz, 12 vertices, 0-4 m): see docs/fem25d.md "The field over the section"
-    print("max error / max |G| per component x, y, z:", error.max(axis=(0, 1)))
+    # measured (40 Hz, 12 vertices, 0-4 m): 0.17 %, 0.25 %, 0.0075 % for x, y, z
+    assert error[..., 0].max() < 0.01 and error[..., 1].max() < 0.01 and error[..., 2].max() < 0.01
     # odd in z: no axial motion in the loaded plane; a real axial motion at 2 and 4 m
     assert np.abs(computed[0, :, 2]).max() < 1e-12 * np.abs(computed).max()
     assert np.abs(computed[1:, :, 2]).max() > 0.2 * np.abs(computed[1:, :, 1]).max()

@@ -65,12 +65,14 @@ def _run_study(out, frequencies, factors, max_distance):
     return rows, accuracy
 
 
+@pytest.mark.slow
 def test_turin_section_converges(tmp_path):
     """Three levels at 8 Hz (factors 2, 1, 1/2: every element count scales exactly): the error
     against the Richardson reference falls with refinement, both lines (invert and
     `invert_sensor`) are extrapolated, at an observed order near P2's (measured 2.3 for the
     invert line and 1.95 for the sensor 0.45 m from the footprint's edge, where the traction
-    jumps: h^2 there, not the h^3 of a smooth field), and the budget names what limits it."""
+    jumps: h^2 there, not the h^3 of a smooth field), and the budget names what limits it.
+    Slow: about 40 minutes on the loaded shared machine (the 50k-unknown level)."""
     out = tmp_path / "study"
     rows, (row,) = _run_study(out, [8], [2, 1, 0.5], 5)
     assert [float(r["size_factor"]) for r in rows] == [2.0, 1.0, 0.5]
