@@ -479,7 +479,9 @@ def _study_25d(args, site: dict) -> int:
             writer.writerow([level[c] for c in columns] + list(level["error"]) + list(np.abs(level["invert"][:, 0]))
                             + list(level["pointwise_error"]))
     _write_accuracy(args.out, frequencies, analysis, budget)
-    names = ", ".join(["invert", *(r.name for r in section.receivers)])
+    names = ["invert", *(r.name for r in section.receivers)]
+    # the figure's title names up to four lines, else counts them (a surface line has many)
+    names = ", ".join(names) if len(names) <= 4 else f"{len(names)} ({', '.join(names[:3])}, ...)"
     plot_mesh_convergence(args.out / "convergence.png", frequency_hz=frequencies, levels=levels,
                           default_size_factor=default_level["size_factor"], order=analysis["slowest_order"],
                           budget={"mesh": default_level["error"], **budget},
