@@ -99,7 +99,8 @@ def test_turin_section_converges(tmp_path):
 @pytest.mark.slow
 def test_turin_section_converges_in_the_top_band(tmp_path):
     """150 and 300 Hz (the top of the 121-150 and 271-300 Hz bands), factors 2, 1, 2/3: the
-    observed order and the extrapolated reference hold at the top of the model's band."""
+    observed order and the extrapolated reference hold at the top of the model's band (9 min on
+    the shared machine, 100 s of CPU)."""
     rows, accuracy = _run_study(tmp_path / "study", [150, 300], [2, 1, 2 / 3], 10)
     for f, row in zip((150, 300), accuracy):
         error = [float(r[f"error_{f}hz"]) for r in rows]
