@@ -170,26 +170,34 @@ def sinc(x: np.ndarray) -> np.ndarray:
     return np.sinc(np.asarray(x) / math.pi)
 
 
-def _interval_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(w_a, w_b)``, each ``(nd, n)``: ``int_a^b l(k) cos(k d) dk`` for the linear interpolant ``l``
-    with ``l(a) = 1, l(b) = 0`` and ``l(a) = 0, l(b) = 1`` (exact; 3-point Gauss where ``d h`` is small)."""
+def _interval_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray, *,
+                      kernel: str = "cos") -> tuple[np.ndarray, np.ndarray]:
+    """``(w_a, w_b)``, each ``(nd, n)``: ``int_a^b l(k) K(k d) dk`` for the linear interpolant ``l``
+    with ``l(a) = 1, l(b) = 0`` and ``l(a) = 0, l(b) = 1``, ``K`` the cosine (even transform) or
+    the sine (odd transform); exact, with 3-point Gauss-Legendre on the same interpolant where
+    ``d h < 0.3`` (the closed form cancels there)."""
     a, b = np.asarray(a, dtype=float)[None, :], np.asarray(b, dtype=float)[None, :]
     h = b - a
     dd = np.asarray(d, dtype=float)[:, None]
-    # exact: int_a^b (k - a)/h cos(kd) dk and int_a^b (b - k)/h cos(kd) dk
     with np.errstate(divide="ignore", invalid="ignore"):
-        dcos = -2 * np.sin(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # cos(bd) - cos(ad)
-        w_b = np.sin(b * dd) / dd + dcos / (h * dd**2)
-        w_a = -np.sin(a * dd) / dd - dcos / (h * dd**2)
+        if kernel == "cos":  # int (k - a)/h cos(kd) dk = sin(bd)/d + (cos bd - cos ad)/(h d^2), and its mirror
+            dcos = -2 * np.sin(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # cos(bd) - cos(ad)
+            w_b = np.sin(b * dd) / dd + dcos / (h * dd**2)
+            w_a = -np.sin(a * dd) / dd - dcos / (h * dd**2)
+            function = np.cos
+        else:  # int (k - a)/h sin(kd) dk = -cos(bd)/d + (sin bd - sin ad)/(h d^2), and its mirror
+            dsin = 2 * np.cos(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # sin(bd) - sin(ad)
+            w_b = -np.cos(b * dd) / dd + dsin / (h * dd**2)
+            w_a = np.cos(a * dd) / dd - dsin / (h * dd**2)
+            function = np.sin
     small = (h * dd) < 0.3
     if np.any(small):
         nodes, gw = np.polynomial.legendre.leggauss(3)
         wa_s = np.zeros_like(h * dd)
         wb_s = np.zeros_like(h * dd)
         for t, wt in zip(nodes, gw):
-            kq = a + 0.5 * (t + 1) * h
-            c = 0.5 * h * wt * np.cos(kq * dd)
             lam = 0.5 * (t + 1)
+            c = 0.5 * h * wt * function((a + lam * h) * dd)
             wa_s = wa_s + c * (1 - lam)
             wb_s = wb_s + c * lam
         w_a = np.where(small, wa_s, w_a)
@@ -394,25 +402,7 @@ def sine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarray)
     d = np.asarray(distance_m, dtype=float)
     if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
         raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
-    a, b = k[None, :-1], k[None, 1:]
-    h = b - a
-    dd = d[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dsin = 2 * np.cos(0.5 * (a + b) * dd) * np.sin(0.5 * h * dd)  # sin(bd) - sin(ad)
-        w_b = -np.cos(b * dd) / dd + dsin / (h * dd**2)
-        w_a = np.cos(a * dd) / dd - dsin / (h * dd**2)
-    small = (h * dd) < 0.3
-    if np.any(small):
-        nodes, gauss = np.polynomial.legendre.leggauss(3)
-        wa_s = np.zeros_like(h * dd)
-        wb_s = np.zeros_like(h * dd)
-        for t, wt in zip(nodes, gauss):
-            lam = 0.5 * (t + 1)
-            c = 0.5 * h * wt * np.sin((a + lam * h) * dd)
-            wa_s = wa_s + c * (1 - lam)
-            wb_s = wb_s + c * lam
-        w_a = np.where(small, wa_s, w_a)
-        w_b = np.where(small, wb_s, w_b)
+    w_a, w_b = _interval_weights(k[:-1], k[1:], d, kernel="sin")
     weights = np.zeros((d.size, k.size))
     weights[:, :-1] += w_a
     weights[:, 1:] += w_b
