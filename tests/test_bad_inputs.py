@@ -129,7 +129,7 @@ CASES += [  # calibrate.py: the options it uses after the prediction are checked
     Case("calibrate: confidence above 1", ("--measured-spectrum", "{tmp}/s.csv", "--confidence", "1.5"),
          ("--confidence", "(0, 1)", "1.5"), script="calibrate", files=SPECTRUM),
     Case("calibrate: unknown receiver", ("--measured-spectrum", "{tmp}/s.csv", "--receiver", "nope"),
-         ("--receiver 'nope'", "allowed: invert_sensor"), script="calibrate", files=SPECTRUM),
+         ("--receiver 'nope'", "allowed: building, invert_sensor"), script="calibrate", files=SPECTRUM),
     Case("calibrate: bands swapped", ("--measured-spectrum", "{tmp}/s.csv", "--bands", "63,8"),
          ("--bands", "swap"), script="calibrate", files=SPECTRUM),
     Case("calibrate: binary spectrum file", ("--measured-spectrum", "{tmp}/s.bin"),
