@@ -746,7 +746,8 @@ def surface_figures(prediction: PredictionResult, out_dir) -> list[tuple[str, Pa
     curves.update({f"{n}, d = 0 m": soil.receiver_at(n, f, 0.0) for n in others + picks})
     figs.append(("Soil receptances to the surface and building receivers, load in the receivers' section",
                  plots.plot_frfs(out / "soil_frf_surface.png", f, curves,
-                                 title="Soil receptance, invert to the surface")))
+                                 title="Soil receptance, invert to the surface", phase="unwrapped",
+                                 legend_outside=True)))
     return figs
 
 
