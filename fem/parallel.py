@@ -350,7 +350,9 @@ def run_chunks(job: BandJob, mesh, chunks: list[np.ndarray], *, client=None) -> 
             yield future.result()
     finally:
         client.cancel(futures)
-        client.run(release_model)
+        # best-effort cleanup: a worker that died during the sweep (its nanny restarts it) may still
+        # be listed, and a broadcast to it must not fail a sweep whose results are all in
+        client.run(release_model, on_error="ignore")
         client.cancel([shared])
 
 
