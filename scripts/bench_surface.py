@@ -41,7 +41,6 @@ Modes (each prints its figures and writes a CSV into ``--out``):
 from __future__ import annotations
 
 import argparse
-import copy
 import csv
 import logging
 import math
@@ -232,12 +231,7 @@ def pencil(frequencies) -> None:
     model = SectionModel.from_site(site)
     settings = Fem25dSettings(distance_step_m=float(site["fem"]["distance_step_m"]))
     pencil_solutions = reduced.ReducedBasis._reduced_solutions
-
-    def dense_solutions(self, k, omega):
-        m = self.size
-        r = self._reduced[:, :m, :m]
-        system = (r[0] - omega**2 * r[3])[None] + k[:, None, None] * r[1][None] + (k * k)[:, None, None] * r[2][None]
-        return np.linalg.solve(system, np.broadcast_to(self._Vg[:m], (k.size, m))[..., None])[..., 0]
+    dense_solutions = reduced.ReducedBasis._dense_solutions
 
     results, seconds = {}, {}
     try:

@@ -22,7 +22,7 @@ from fem.fem25d import (  # noqa: E402
 from fem.fem25d.frf import _materials, element_size_function, section_geometry  # noqa: E402
 from fem.fem25d.operators import assemble_operators  # noqa: E402
 from fem.fem25d.pml import PerfectlyMatchedLayer  # noqa: E402
-from fem.fem25d.reduced import ReducedBasis  # noqa: E402
+from fem.fem25d.reduced import PENCIL_MIN_CANDIDATES, ReducedBasis  # noqa: E402
 from fem.fem25d.solvers import make_solver  # noqa: E402
 from fem.fem25d.wavenumbers import cosine_transform_weights, refine_for_transform, wavenumber_grid  # noqa: E402
 from mesh.section import SectionGeometry, build_section, uniform_size  # noqa: E402
@@ -326,7 +326,7 @@ def test_reduced_pencil_evaluation_matches_batched_solves():
         basis = ReducedBasis(operators, solver)
         k_s = omega / 400.0
         basis.sweep(np.linspace(0.0, 3 * k_s, 200), omega, tolerance=1e-5)
-        k = np.linspace(0.0, 3 * k_s, 3001)  # above the pencil's threshold of 1000 candidates
+        k = np.linspace(0.0, 3 * k_s, 3 * PENCIL_MIN_CANDIDATES + 1)  # through the pencil
         y = basis._reduced_solutions(k, omega)
         m = basis.size
         r = basis._reduced[:, :m, :m]

@@ -124,10 +124,9 @@ def band_dofs(model, settings, upper_hz: float) -> int:
 
 def estimate_sweep(model, frequency_hz, settings, *, workers: int = 1) -> SweepCost:
     """Estimate every band of a sweep (`fem.fem25d.settings.Fem25dSettings.bands`)."""
-    from .frf import section_geometry
+    from .frf import receiver_reach_m, section_geometry
 
-    load_x, load_y = section_geometry(model, settings).load_point_m
-    reach = max([math.hypot(abs(r.x_m) - load_x, r.y_m - load_y) for r in model.receivers], default=0.0)
+    reach = receiver_reach_m(model, section_geometry(model, settings))
     slowest = min(m.shear_wave_speed_m_s for m in model.layers)
     bands = []
     for lower, upper, indices in settings.bands(np.asarray(frequency_hz, dtype=float)):

@@ -128,6 +128,13 @@ def check_receivers(model: SectionModel, settings: Fem25dSettings) -> None:
             )
 
 
+def receiver_reach_m(model: SectionModel, geometry: SectionGeometry) -> float:
+    """The largest in-section distance from the load point to a receiver (m; 0 without receivers):
+    it sets the wavenumber sampling of the far field and the cost of resolving it."""
+    load_x, load_y = geometry.load_point_m
+    return max([math.hypot(abs(r.x_m) - load_x, r.y_m - load_y) for r in model.receivers], default=0.0)
+
+
 def _layer_at(model: SectionModel, y: float) -> int:
     return int(np.searchsorted(-np.asarray(model.interfaces_y_m, dtype=float), -y, side="right"))
 
@@ -438,9 +445,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     soil_s = [m.shear_wave_speed_m_s for m in model.layers]
     soil_p = [m.p_wave_speed_m_s for m in model.layers]
     damping = min(m.damping_ratio for m in model.layers)
-    load_x, load_y = geometry.load_point_m
-    receiver_distance = max([math.hypot(abs(r.x_m) - load_x, r.y_m - load_y) for r in model.receivers],
-                            default=0.0) + geometry.footprint_half_width_m
+    receiver_distance = receiver_reach_m(model, geometry) + geometry.footprint_half_width_m
     length = model.footprint_length_m
     distance = settings.distance_m
 

@@ -36,7 +36,11 @@ import warnings
 
 import numpy as np
 
-__all__ = ["ReducedBasis"]
+__all__ = ["ReducedBasis", "PENCIL_MIN_CANDIDATES"]
+
+#: Candidates from which the reduced system goes through its pencil's eigen-decomposition: one
+#: decomposition of size ``2m`` costs as much as 300-500 dense solves (measured for m = 40-160).
+PENCIL_MIN_CANDIDATES = 1000
 
 logger = logging.getLogger(__name__)
 
@@ -145,32 +149,35 @@ class ReducedBasis:
         difference above 1e-8), the direct batched solves are used. Either way the residuals that
         decide the basis are computed from the returned ``y``, so the error control stands.
         """
+        if k.size < PENCIL_MIN_CANDIDATES:
+            return self._dense_solutions(k, omega)
         m = self.size
         reduced = self._reduced[:, :m, :m]
         a0, a1, a2 = reduced[0] - omega**2 * reduced[3], reduced[1], reduced[2]
         rhs = self._Vg[:m]
-
-        def direct(kk):
-            system = a0[None] + kk[:, None, None] * a1[None] + (kk * kk)[:, None, None] * a2[None]
-            return np.linalg.solve(system, np.broadcast_to(rhs, (kk.size, m))[..., None])[..., 0]
-
-        if k.size < 1000:  # measured break-even of one decomposition: 300-500 direct solves (m = 40-160)
-            return direct(k)
         try:
             a2_a0, a2_a1, a2_b = np.split(np.linalg.solve(a2, np.column_stack([a0, a1, rhs])), [m, 2 * m], axis=1)
             companion = np.block([[np.zeros((m, m)), -np.eye(m)], [a2_a0, a2_a1]])
             lam, vectors = np.linalg.eig(companion)
             coefficients = np.linalg.solve(vectors, np.concatenate([np.zeros(m), a2_b[:, 0]]))
         except np.linalg.LinAlgError:
-            return direct(k)
+            return self._dense_solutions(k, omega)
         y = ((vectors[:m] * coefficients) @ (1.0 / (lam[:, None] + k[None, :]))).T
         check = np.linspace(0, k.size - 1, 6).round().astype(int)
-        exact = direct(k[check])
+        exact = self._dense_solutions(k[check], omega)
         error = np.linalg.norm(y[check] - exact, axis=1) / np.maximum(np.linalg.norm(exact, axis=1), 1e-300)
         if not np.all(error <= 1e-8):
             logger.debug("reduced pencil eigenvectors ill-conditioned (%.1e): direct solves", error.max())
-            return direct(k)
+            return self._dense_solutions(k, omega)
         return y
+
+    def _dense_solutions(self, k: np.ndarray, omega: float) -> np.ndarray:
+        """The same ``y(k)`` (nk, m) by one batched dense solve of size ``m`` per candidate."""
+        m = self.size
+        reduced = self._reduced[:, :m, :m]
+        system = ((reduced[0] - omega**2 * reduced[3])[None] + k[:, None, None] * reduced[1][None]
+                  + (k * k)[:, None, None] * reduced[2][None])
+        return np.linalg.solve(system, np.broadcast_to(self._Vg[:m], (k.size, m))[..., None])[..., 0]
 
     def _explicit_residual(self, wavenumber: float, omega: float, y: np.ndarray) -> float:
         """``||A(k, w) V y - g|| / ||g||`` from the stored images ``B = A_j V`` (no sparse work)."""
