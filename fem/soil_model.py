@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 
 MODELS = ("fem3d", "fem2.5d")
 #: Version of the 2.5D request; bump it when a change of `fem.fem25d` changes its results.
-MODEL_VERSION_25D = "fem2.5d-1"
+MODEL_VERSION_25D = "fem2.5d-2"
 
 
 def soil_model(site: dict) -> str:

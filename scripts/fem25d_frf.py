@@ -72,6 +72,10 @@ def _parser() -> argparse.ArgumentParser:
                         "frequencies 31.5, 63, 125 Hz)")
     parser.add_argument("--lined", action="store_true",
                         help="lined-tunnel validation against the pipe-in-pipe solution (homogeneous soil)")
+    parser.add_argument("--pml-check", action="store_true",
+                        help="--lined: the top frequency of every band solved alone with the PML unchecked (8 "
+                             "elements), unchecked with 16 elements, and checked (the defaults), against the "
+                             "pipe-in-pipe solution; writes pml_check.csv")
     parser.add_argument("--reference-frequencies", type=str, default="1,2,5,10,20,32,50,63,80,100,125,160,200,250,300",
                         help="--lined: comma-separated frequencies (Hz) of the comparison, each in the sweep; "
                              "default: %(default)s")
@@ -191,6 +195,17 @@ def _stokes(args, site: dict, frequency, settings_kw: dict, client) -> None:
     print(f"wrote {args.out / 'stokes25d.csv'}")
 
 
+def _levels(fem, exact, driving_point, distance_m):
+    """Median, 90th percentile and worst (where ``|exact|`` > 1e-5 of the driving point) of
+    ``|20 log10(|fem| / |exact|)|`` in dB, and where the worst is (m)."""
+    import numpy as np
+
+    level = np.abs(20 * np.log10(np.abs(fem) / np.abs(exact)))
+    big = np.flatnonzero(np.abs(exact) > 1e-5 * abs(driving_point))
+    worst = int(big[np.argmax(level[big])])
+    return float(np.median(level)), float(np.percentile(level, 90)), float(level[worst]), float(distance_m[worst])
+
+
 def _lined(args, site: dict, frequency, frf) -> None:
     """Compare the dataset ``frf`` with the pipe-in-pipe solution at the reference frequencies."""
     import numpy as np
@@ -218,12 +233,9 @@ def _lined(args, site: dict, frequency, frf) -> None:
     every = []
     for name, fem, ref in outputs:
         for i, f in enumerate(reference):
-            level = np.abs(20 * np.log10(np.abs(fem[i]) / np.abs(ref[i])))
-            big = np.abs(ref[i]) > 1e-5 * np.abs(exact.invert_m_per_n[i, 0])
-            worst = int(np.flatnonzero(big)[np.argmax(level[big])])
-            every.append(level)
-            print(f"{f:8g} {name:>14} {np.median(level):8.3f} {np.percentile(level, 90):8.3f} {level[worst]:8.3f} "
-                  f"{frf.distance_m[worst]:8.2f}")
+            every.append(np.abs(20 * np.log10(np.abs(fem[i]) / np.abs(ref[i]))))
+            median, p90, worst, at = _levels(fem[i], ref[i], exact.invert_m_per_n[i, 0], frf.distance_m)
+            print(f"{f:8g} {name:>14} {median:8.3f} {p90:8.3f} {worst:8.3f} {at:8.2f}")
     every = np.concatenate(every)
     print(f"all: median {np.median(every):.3f} dB, 90th percentile {np.percentile(every, 90):.3f} dB")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -234,6 +246,53 @@ def _lined(args, site: dict, frequency, frf) -> None:
                 for d, u, e in zip(frf.distance_m, fem[i], ref[i]):
                     handle.write(f"{f:g},{name},{d:g},{u.real:.8e},{u.imag:.8e},{e.real:.8e},{e.imag:.8e}\n")
     print(f"wrote {args.out / 'lined_tunnel.csv'}")
+
+
+def _pml_check(args, site: dict, frequency, settings_kw: dict) -> None:
+    """``--lined --pml-check``: every band's top frequency, PML unchecked / 16 elements / checked."""
+    import csv
+
+    import numpy as np
+
+    from coupling.lined_tunnel import LinedTunnel, lined_tunnel_soil_frf
+    from fem.fem25d import Fem25dSettings, SectionModel
+    from fem.fem25d.frf import _solve_band
+
+    model = SectionModel.from_site(site)
+    tunnel = LinedTunnel.from_site(site)
+    base = Fem25dSettings(**settings_kw)
+    receivers = {r.name: (r.x_m, r.y_m) for r in model.receivers}
+    variants = {"unchecked_8": dict(pml_max_refinements=0), "unchecked_16": dict(pml_max_refinements=0, pml_elements=16),
+                "checked": {}}
+    rows = []
+    print("PML check: each band's top frequency alone, 2.5D FEM vs pipe-in-pipe, median / p90 / worst dB "
+          "(worst where |H_exact| > 1e-5 of the driving point) over the distances, invert line")
+    for lower, upper, indices in base.bands(frequency):
+        top = float(frequency[indices].max())
+        exact = lined_tunnel_soil_frf(tunnel, [top], base.distance_m, receivers=receivers, progress=False)
+        driving = exact.invert_m_per_n[0, 0]
+        for name, change in variants.items():
+            invert, response, _, _, stats = _solve_band(model, Fem25dSettings(**{**settings_kw, **change}), lower,
+                                                        upper, np.array([top]))
+            outputs = [("invert", invert[0], exact.invert_m_per_n[0])] + [
+                (r.name, response[0, j], exact.receiver_m_per_n[0, j]) for j, r in enumerate(model.receivers)]
+            for output, fem, ref in outputs:
+                median, p90, worst, at = _levels(fem, ref, driving, base.distance_m)
+                rows.append(dict(band_hz=f"{lower:g}-{upper:g}", frequency_hz=top, variant=name, output=output,
+                                 unknowns=stats["n_dofs"], pml_refinement=stats["pml_refinement"],
+                                 pml_error_ratio=stats["pml_error_ratio"], median_db=median, p90_db=p90,
+                                 worst_db=worst, worst_at_m=at, seconds=stats["seconds"]))
+            first = rows[-len(outputs)]
+            print(f"{lower:5g}-{upper:<5g} Hz at {top:5g} Hz {name:>13}: {first['unknowns']:7,} unknowns, PML x"
+                  f"{first['pml_refinement']:.3g}, ratio {first['pml_error_ratio']:.2f}, invert "
+                  f"{first['median_db']:.2f} / {first['p90_db']:.2f} / {first['worst_db']:.2f} dB at "
+                  f"{first['worst_at_m']:g} m, {first['seconds']:.1f} s", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with open(args.out / "pml_check.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"wrote {args.out / 'pml_check.csv'}")
 
 
 def _field(args, site: dict, settings_kw: dict, start: float) -> int:
@@ -269,6 +328,9 @@ def _run(args, site: dict, frequency, settings_kw: dict, client) -> None:
         settings_kw["band_upper_edges_hz"] = tuple(float(f) * (1 + 1e-9) for f in frequency)
         _stokes(args, site, frequency, settings_kw, client)
         return
+    if args.lined and args.pml_check:
+        _pml_check(args, site, frequency, settings_kw)
+        return
     if args.lined and args.dataset is not None:
         from coupling.soil_frf import SoilFRF
 
@@ -296,6 +358,10 @@ def main(argv=None) -> int:
         parser.error(f"--threads must be >= 1, got {args.threads}")
     if args.stokes and args.lined:
         parser.error("--stokes and --lined are two different validations: choose one")
+    if args.pml_check and not args.lined:
+        parser.error("--pml-check compares with the pipe-in-pipe solution: give --lined too")
+    if args.pml_check and args.dataset is not None:
+        parser.error("--pml-check solves each band's top frequency itself: drop --dataset")
     if args.workers is not None and args.workers < 0:
         parser.error(f"--workers must be >= 0 (0: no Dask), got {args.workers}")
     for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
@@ -328,7 +394,8 @@ def main(argv=None) -> int:
         from fem.fem25d import Fem25dSettings
 
         fixed = Fem25dSettings.fixed_sampling()
-        settings_kw.update(sampling=fixed.sampling, pml_stretch_wavelengths=fixed.pml_stretch_wavelengths)
+        settings_kw.update(sampling=fixed.sampling, pml_stretch_wavelengths=fixed.pml_stretch_wavelengths,
+                           pml_max_refinements=fixed.pml_max_refinements)
     from fem.fem25d import Fem25dSettings
 
     edges = Fem25dSettings().band_upper_edges_hz

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 import tomllib
@@ -420,6 +421,51 @@ def test_driving_point_converges_with_the_footprint_mesh():
     assert errors[2] < 0.005
 
 
+def test_pml_error_ratio_is_relative_to_the_local_level_with_the_floor():
+    from fem.fem25d.frf import pml_error_ratio
+
+    settings = Fem25dSettings(pml_tolerance=0.1, sampling=WavenumberSampling(transform_floor=1e-3))
+    fine = np.array([[1.0, 2.0], [1e-2, 1.0], [1e-6, 0.5]])  # (distances, outputs)
+    # 5 % at the driving point of output 0: half the tolerance
+    assert pml_error_ratio(fine * [[1.05, 1.0]], fine, settings) == pytest.approx(0.5)
+    # 5 % of a level 100 times below the driving point: judged at its own level
+    coarse = fine.copy()
+    coarse[1, 0] *= 1.05
+    assert pml_error_ratio(coarse, fine, settings) == pytest.approx(0.5)
+    # below the floor (1e-3 of the output's largest modulus) the floor is the scale
+    coarse = fine.copy()
+    coarse[2, 0] += 1e-5
+    assert pml_error_ratio(coarse, fine, settings) == pytest.approx(1e-5 / 1e-3 / 0.1)
+
+
+def test_pml_check_refines_where_the_pml_changes_the_frfs_and_only_there(caplog):
+    """The band's top frequency is solved again on a 1.5x finer PML; a band whose PML error is
+    below the tolerance keeps its mesh, one above it moves to the finer mesh (more unknowns), and
+    a check that cannot be met says so."""
+    from fem.fem25d.frf import _solve_band, element_size_function
+
+    model = SectionModel.full_space(SOIL)
+    common = dict(study_margin_m=1.0, pml_thickness_m=2.0, pml_elements=3, max_distance_m=4.0,
+                  distance_step_m=1.0, band_upper_edges_hz=(30.0,))
+    frequency = np.array([25.0, 30.0])
+    unchecked = _solve_band(model, Fem25dSettings(pml_max_refinements=0, **common), 25.0, 30.0, frequency)
+    loose = _solve_band(model, Fem25dSettings(pml_tolerance=10.0, **common), 25.0, 30.0, frequency)
+    assert unchecked[4]["pml_refinement"] == 1.0 and math.isnan(unchecked[4]["pml_error_ratio"])
+    assert loose[4]["pml_refinement"] == 1.0 and loose[4]["n_dofs"] == unchecked[4]["n_dofs"]
+    assert 0 < loose[4]["pml_error_ratio"] <= 1 and loose[4]["pml_check_solves"] > 0
+    np.testing.assert_allclose(loose[0], unchecked[0], rtol=1e-3)  # the same mesh, the same FRFs
+    # the check's factorisations are counted with the top frequency's
+    assert loose[3][-1] > unchecked[3][-1] and loose[3][0] <= unchecked[3][0] + 1
+    strict = Fem25dSettings(pml_tolerance=1e-9, pml_max_refinements=1, **common)
+    with caplog.at_level(logging.WARNING, logger="fem.fem25d.frf"):
+        refined = _solve_band(model, strict, 25.0, 30.0, frequency)
+    assert "still changes the FRFs" in caplog.text
+    assert refined[4]["pml_refinement"] == 1.5 and refined[4]["pml_error_ratio"] > 1
+    assert refined[4]["n_dofs"] > loose[4]["n_dofs"]
+    with pytest.raises(ValueError, match="pml_refinement"):
+        element_size_function(model, Fem25dSettings(**common), 30.0, pml_refinement=0.5)
+
+
 def test_reflection_free_far_field_decay(stokes_case):
     """Far along the axis the receptance decays as the damped S wave does; a reflecting boundary
     would add a standing component and break the monotone decay of |H|."""
@@ -502,6 +548,9 @@ def test_turin_soil_frf_dataset():
     (dict(study_margin_m="wide"), TypeError, "study_margin_m"),
     (dict(pml_reflection_tolerance=1.5), ValueError, "pml_reflection_tolerance"),
     (dict(pml_stretch_wavelengths=0.0), ValueError, "pml_stretch_wavelengths"),
+    (dict(pml_tolerance=0.0), ValueError, "pml_tolerance"),
+    (dict(pml_max_refinements=-1), ValueError, "pml_max_refinements"),
+    (dict(pml_max_refinements=True), ValueError, "pml_max_refinements"),
 ])
 def test_settings_reject_bad_values(kwargs, error, message):
     with pytest.raises(error, match=message):

@@ -193,12 +193,13 @@ def _top_of_the_17_32_hz_band(exact, **overrides):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open: 8 elements through the PML do not resolve the 17 Hz stretch at 32 Hz "
-                                       "(2.6-3.0 dB at the 35.25 m interference minimum; docs/fem25d.md)")
 def test_fe_frfs_match_pipe_in_pipe_at_the_top_of_the_17_32_hz_band(exact_32hz):
-    # the point that failed in the full sweep (3.4 dB at 35.25 m), with the default settings
+    # the point that failed in the full sweep (3.4 dB at 35.25 m), with the default settings: the
+    # PML check refines the band's PML there (docs/fem25d.md); without the check it fails
     for median, p90, worst in _top_of_the_17_32_hz_band(exact_32hz):
         assert median < 0.5 and p90 < 1.0 and worst < 2.0, (median, p90, worst)
+    unchecked = _top_of_the_17_32_hz_band(exact_32hz, pml_max_refinements=0)
+    assert max(worst for _, _, worst in unchecked) > 2.0, unchecked
 
 
 @pytest.mark.slow

@@ -101,12 +101,13 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def band_dofs(model, settings, upper_hz: float) -> int:
-    """Estimated unknowns of the band mesh sized for ``upper_hz`` (see the module docstring)."""
+def band_dofs(model, settings, upper_hz: float, *, pml_refinement: float = 1.0) -> int:
+    """Estimated unknowns of the band mesh sized for ``upper_hz`` (see the module docstring), with
+    its PML elements ``pml_refinement`` times smaller (the PML check's mesh)."""
     from .frf import element_size_function, section_geometry
 
     geometry = section_geometry(model, settings)
-    size = element_size_function(model, settings, upper_hz)
+    size = element_size_function(model, settings, upper_hz, pml_refinement=pml_refinement)
     width = geometry.half_width_m + geometry.pml_thickness_m
     low, high = geometry.bottom_y_m - geometry.pml_thickness_m, geometry.y_max_m  # no PML above a free surface
     dx, dy = width / _GRID, (high - low) / _GRID
@@ -124,7 +125,7 @@ def band_dofs(model, settings, upper_hz: float) -> int:
 
 def estimate_sweep(model, frequency_hz, settings, *, workers: int = 1) -> SweepCost:
     """Estimate every band of a sweep (`fem.fem25d.settings.Fem25dSettings.bands`)."""
-    from .frf import receiver_reach_m, section_geometry
+    from .frf import PML_REFINEMENT_STEP, receiver_reach_m, section_geometry
 
     reach = receiver_reach_m(model, section_geometry(model, settings))
     slowest = min(m.shear_wave_speed_m_s for m in model.layers)
@@ -132,9 +133,17 @@ def estimate_sweep(model, frequency_hz, settings, *, workers: int = 1) -> SweepC
     for lower, upper, indices in settings.bands(np.asarray(frequency_hz, dtype=float)):
         dofs = band_dofs(model, settings, upper)
         far_field = 1.0 + FAR_FIELD_FACTOR * reach * upper / slowest
-        per_frequency = SECONDS_PER_FREQUENCY * (dofs / REFERENCE_DOFS) ** TIME_EXPONENT * far_field
-        bands.append(BandCost(lower, upper, int(indices.size), dofs, BASE_BYTES + BYTES_PER_DOF * dofs,
-                              per_frequency * indices.size))
+
+        def seconds(n: int) -> float:
+            return SECONDS_PER_FREQUENCY * (n / REFERENCE_DOFS) ** TIME_EXPONENT * far_field
+
+        work, memory = seconds(dofs) * indices.size, BASE_BYTES + BYTES_PER_DOF * dofs
+        if settings.pml_max_refinements:
+            # the PML check: the top frequency once more on a finer PML, both sections alive meanwhile
+            # (a refinement it asks for, which depends on the result, is not foreseen)
+            check = band_dofs(model, settings, upper, pml_refinement=PML_REFINEMENT_STEP)
+            work, memory = work + seconds(check), memory + BYTES_PER_DOF * check
+        bands.append(BandCost(lower, upper, int(indices.size), dofs, memory, work))
     return SweepCost(tuple(bands), workers)
 
 

@@ -45,7 +45,7 @@ from .settings import Fem25dSettings
 from .._threads import limited_threads
 from .cost import check_sweep_memory, estimate_sweep
 from .solvers import make_solver
-from .wavenumbers import refine_for_transform, sinc, wavenumber_grid
+from .wavenumbers import cosine_transform_weights, refine_for_transform, sinc, wavenumber_grid
 
 __all__ = ["SectionFRF", "compute_section_frf", "compute_soil_frf", "section_geometry", "element_size_function",
            "check_receivers", "section_pml"]
@@ -139,7 +139,8 @@ def _layer_at(model: SectionModel, y: float) -> int:
     return int(np.searchsorted(-np.asarray(model.interfaces_y_m, dtype=float), -y, side="right"))
 
 
-def element_size_function(model: SectionModel, settings: Fem25dSettings, frequency_max_hz: float):
+def element_size_function(model: SectionModel, settings: Fem25dSettings, frequency_max_hz: float, *,
+                          pml_refinement: float = 1.0):
     """Target element size ``h(x, y)`` (m) for a band.
 
     The smallest of: the wavelength rule of the material there (node spacing
@@ -148,8 +149,13 @@ def element_size_function(model: SectionModel, settings: Fem25dSettings, frequen
     refinement around the load, ``footprint_width / (2 footprint_elements)`` there, growing with
     ``grading``, and
     ``pml_thickness_m / pml_elements`` in the PML, whose stretched field varies faster than
-    the physical wavelength.
+    the physical wavelength. In the PML (and one element before it) that size is divided by
+    ``pml_refinement``: the band's PML check (:func:`_solve_band`) compares a mesh with the
+    next finer PML.
     """
+    if not (isinstance(pml_refinement, (int, float)) and math.isfinite(pml_refinement) and pml_refinement >= 1):
+        raise ValueError(f"pml_refinement must be a finite number >= 1 (division of the PML's element size), "
+                         f"got {pml_refinement!r}")
     order = settings.element_order
 
     def rule(material: Material) -> float:
@@ -172,14 +178,13 @@ def element_size_function(model: SectionModel, settings: Fem25dSettings, frequen
         h = h_load + settings.grading * math.hypot(x - load_x, y - load_y)
         depth = max(x - geometry.half_width_m, geometry.bottom_y_m - y,
                     -math.inf if geometry.free_surface else y - geometry.top_y_m)
-        if depth > -h_pml:
-            h = min(h, h_pml)
         if model.has_tunnel:
             r = math.hypot(x, y)
             h = min(h, h_lining + settings.grading * max(r - r_out, 0.0))
             if r <= r_out:
                 return min(h, h_lining)
-        return min(h, per_layer[_layer_at(model, y)])
+        h = min(h, per_layer[_layer_at(model, y)])
+        return min(h, h_pml) / pml_refinement if depth > -h_pml else h
 
     return size
 
@@ -438,24 +443,121 @@ def _solve_band(model: SectionModel, settings: Fem25dSettings, lower: float, upp
         return _solve_band_unlimited(model, settings, lower, upper, frequency, tick)
 
 
+class _BandSection:
+    """A band's meshed section, operators and solver: the transformed FRFs of one frequency at a time."""
+
+    def __init__(self, model: SectionModel, settings: Fem25dSettings, upper: float, pml: PerfectlyMatchedLayer,
+                 *, pml_refinement: float = 1.0):
+        geometry = section_geometry(model, settings)
+        self.model, self.settings = model, settings
+        self.section = build_section(geometry, element_size_function(model, settings, upper,
+                                                                     pml_refinement=pml_refinement))
+        self.operators = assemble_operators(self.section, _materials(model, geometry), model, pml,
+                                            order=settings.element_order)
+        self.solver = make_solver(self.operators.pattern, settings.solver)
+        self.basis = (ReducedBasis(self.operators, self.solver, max_size=settings.reduced_max_size)
+                      if settings.wavenumber_solver == "reduced" else None)
+        self.n_solves = 0  # sparse factorisations so far
+        layers = model.layers
+        self._grid = dict(shear_speeds_m_s=[m.shear_wave_speed_m_s for m in layers],
+                          p_speeds_m_s=[m.p_wave_speed_m_s for m in layers],
+                          damping_ratio=min(m.damping_ratio for m in layers),
+                          footprint_length_m=model.footprint_length_m,
+                          receiver_distance_m=receiver_reach_m(model, geometry) + geometry.footprint_half_width_m,
+                          sampling=settings.sampling)
+
+    def integrands(self, k: np.ndarray, omega: float) -> np.ndarray:
+        """Rows: ``sinc^2 a(k)`` (invert) and ``sinc r(k)`` per receiver, at wavenumbers ``k``."""
+        if self.basis is not None:
+            before = self.basis.n_solves
+            a, r = self.basis.sweep(k, omega, tolerance=self.settings.reduced_tolerance)
+            self.n_solves += self.basis.n_solves - before
+        else:
+            a, r, n = _direct_sweep(self.operators, self.solver, k, omega)
+            self.n_solves += n
+        load = sinc(0.5 * k * self.model.footprint_length_m)
+        return np.vstack([load**2 * a, load * r])
+
+    def transform(self, f: float):
+        """``(k, transformed, report)`` at ``f`` Hz: every wavenumber evaluated, the FRFs at the
+        settings' distances, shape ``(nd, 1 + n_receivers)``, and the sampling's report."""
+        omega = 2 * math.pi * f
+        s = self.settings.sampling
+        k, _, transformed, report = refine_for_transform(
+            wavenumber_grid(omega, **self._grid), lambda k: self.integrands(k, omega), self.settings.distance_m,
+            tolerance=s.transform_tolerance, floor=s.transform_floor, max_rounds=s.max_refinements)
+        return k, transformed, report
+
+    def transform_at(self, k: np.ndarray, f: float) -> np.ndarray:
+        """The FRFs at ``f`` Hz from the samples ``k`` (no refinement), shape ``(nd, 1 + n_receivers)``."""
+        return cosine_transform_weights(k, self.settings.distance_m) @ self.integrands(k, 2 * math.pi * f).T
+
+    def release(self) -> None:
+        self.solver.release()
+
+
+#: Each PML check divides the PML's element size by this.
+PML_REFINEMENT_STEP = 1.5
+
+
+def pml_error_ratio(coarse: np.ndarray, fine: np.ndarray, settings: Fem25dSettings) -> float:
+    """The PML check's error over its tolerance: ``max |coarse - fine| / (pml_tolerance * max(|fine|,
+    transform_floor * max_d |fine|))`` over distances and outputs (columns), as the transform's own
+    control measures its error, so a far receiver is judged at its own level."""
+    level = np.abs(fine)
+    scale = np.maximum(level, settings.sampling.transform_floor * level.max(axis=0, keepdims=True))
+    return float(np.max(np.abs(coarse - fine) / np.where(scale > 0, scale, 1.0)) / settings.pml_tolerance)
+
+
+def _checked_band_section(model, settings, upper, pml, top_hz):
+    """The band's section whose PML is resolved at the band's highest frequency ``top_hz``.
+
+    The PML's discretisation error is measured, not assumed: the top frequency is solved on the
+    band's mesh and again, at the same wavenumbers (so the sampling's error cancels), on a mesh
+    whose PML elements are :data:`PML_REFINEMENT_STEP` times smaller. If the FRFs differ by more
+    than ``pml_tolerance`` (relative, with the transform's floor) at any distance and output, the
+    finer mesh becomes the band's and is checked the same way, at most ``pml_max_refinements``
+    times (then a warning). Returns ``(section, (k, transformed, report) at top_hz, check)``,
+    ``check`` a dict of the refinement and the last error ratio; the unused sections are released.
+    """
+    current = _BandSection(model, settings, upper, pml)
+    refinement, ratio, check_solves = 1.0, math.nan, 0
+    try:
+        top = current.transform(top_hz)
+        for _ in range(settings.pml_max_refinements):
+            finer = _BandSection(model, settings, upper, pml, pml_refinement=refinement * PML_REFINEMENT_STEP)
+            try:
+                ratio = pml_error_ratio(top[1], finer.transform_at(top[0], top_hz), settings)
+                if ratio > 1:  # the finer mesh becomes the band's
+                    top = finer.transform(top_hz)
+            except BaseException:
+                finer.release()
+                raise
+            if ratio <= 1:
+                check_solves += finer.n_solves
+                finer.release()
+                break
+            check_solves += current.n_solves
+            current.release()
+            current, refinement = finer, refinement * PML_REFINEMENT_STEP
+    except BaseException:
+        current.release()
+        raise
+    if settings.pml_max_refinements and ratio > 1:
+        logger.warning("band up to %.0f Hz: the PML still changes the FRFs at %.0f Hz by %.2g times "
+                       "pml_tolerance after %d refinements; raise pml_max_refinements or pml_elements",
+                       upper, top_hz, ratio, settings.pml_max_refinements)
+    return current, top, {"pml_refinement": refinement, "pml_error_ratio": ratio, "pml_check_solves": check_solves}
+
+
 def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     start = time.perf_counter()
     geometry = section_geometry(model, settings)
-    materials = _materials(model, geometry)
-    soil_s = [m.shear_wave_speed_m_s for m in model.layers]
-    soil_p = [m.p_wave_speed_m_s for m in model.layers]
-    damping = min(m.damping_ratio for m in model.layers)
-    receiver_distance = receiver_reach_m(model, geometry) + geometry.footprint_half_width_m
-    length = model.footprint_length_m
-    distance = settings.distance_m
-
-    section = build_section(geometry, element_size_function(model, settings, upper))
     pml = band_pml(model, settings, geometry, lower)
-    operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
-    solver = make_solver(operators.pattern, settings.solver)
-    basis = (ReducedBasis(operators, solver, max_size=settings.reduced_max_size)
-             if settings.wavenumber_solver == "reduced" else None)
+    top_hz = float(frequency.max())
+    band, top, check = _checked_band_section(model, settings, upper, pml, top_hz)
     setup = time.perf_counter() - start
+    distance = settings.distance_m
     invert = np.zeros((frequency.size, distance.size), dtype=complex)
     receivers = np.zeros((frequency.size, len(model.receivers), distance.size), dtype=complex)
     wavenumbers = np.zeros(frequency.size, dtype=int)
@@ -463,28 +565,9 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     refinement = []  # (bisection rounds, estimated transform error / tolerance) per frequency
     try:
         for i, f in enumerate(frequency):
-            omega = 2 * math.pi * f
-            initial = wavenumber_grid(omega, shear_speeds_m_s=soil_s, p_speeds_m_s=soil_p, damping_ratio=damping,
-                                      footprint_length_m=length, receiver_distance_m=receiver_distance,
-                                      sampling=settings.sampling)
-            before = basis.n_solves if basis is not None else 0
-            direct = [0]
-
-            def integrands(k, omega=omega):
-                """Rows: ``sinc^2 a(k)`` (invert) and ``sinc r(k)`` per receiver, at wavenumbers ``k``."""
-                if basis is not None:
-                    a, r = basis.sweep(k, omega, tolerance=settings.reduced_tolerance)
-                else:
-                    a, r, n = _direct_sweep(operators, solver, k, omega)
-                    direct[0] += n
-                load = sinc(0.5 * k * length)
-                return np.vstack([load**2 * a, load * r])
-
-            s = settings.sampling
-            k, _, transformed, report = refine_for_transform(  # transformed: (nd, 1 + n_receivers)
-                initial, integrands, distance, tolerance=s.transform_tolerance, floor=s.transform_floor,
-                max_rounds=s.max_refinements)
-            solves[i] = basis.n_solves - before if basis is not None else direct[0]
+            before = band.n_solves
+            k, transformed, report = top if f == top_hz else band.transform(f)
+            solves[i] = band.n_solves - before
             invert[i] = transformed[:, 0]
             receivers[i] = transformed[:, 1:].T
             wavenumbers[i] = k.size
@@ -492,11 +575,15 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
             if tick is not None:
                 tick(1)
     finally:
-        solver.release()
-    stats = {"lower_hz": lower, "upper_hz": upper, "n_dofs": operators.n_dofs, "n_elements": section.n_elements,
-             "setup_s": setup, "seconds": time.perf_counter() - start, "solver": solver.name,
-             "refinement_rounds": [r for r, _ in refinement], "transform_error_ratio": [e for _, e in refinement]}
-    logger.info("band %.0f-%.0f Hz: %d unknowns, %.1f s", lower, upper, operators.n_dofs, stats["seconds"])
+        band.release()
+    # the top frequency's factorisations, and the PML check's, were made before the loop
+    solves[np.flatnonzero(frequency == top_hz)] += band.n_solves - int(solves.sum()) + check["pml_check_solves"]
+    stats = {"lower_hz": lower, "upper_hz": upper, "n_dofs": band.operators.n_dofs,
+             "n_elements": band.section.n_elements, "setup_s": setup, "seconds": time.perf_counter() - start,
+             "solver": band.solver.name, "refinement_rounds": [r for r, _ in refinement],
+             "transform_error_ratio": [e for _, e in refinement], **check}
+    logger.info("band %.0f-%.0f Hz: %d unknowns (PML refined %.2gx), %.1f s", lower, upper,
+                band.operators.n_dofs, check["pml_refinement"], stats["seconds"])
     return invert, receivers, wavenumbers, solves, stats
 
 
@@ -533,6 +620,11 @@ def compute_soil_frf(site: Mapping, frequency_hz, *, settings: Fem25dSettings | 
     return to_soil_frf(result, model, settings, site_name=str(site.get("name", "")))
 
 
+def _json_number(value: float):
+    """``value`` rounded for a JSON attribute, ``None`` for NaN (JSON has no NaN)."""
+    return None if not math.isfinite(value) else round(float(value), 4)
+
+
 def to_soil_frf(result: SectionFRF, model: SectionModel, settings: Fem25dSettings, *, site_name: str = ""):
     """Wrap a :class:`SectionFRF` as the FRF dataset, with provenance attributes."""
     from coupling.soil_frf import SoilFRF
@@ -542,14 +634,17 @@ def to_soil_frf(result: SectionFRF, model: SectionModel, settings: Fem25dSetting
         "model": "fem2.5d",
         "site": site_name,
         "mesh": "; ".join(f"{b['lower_hz']:g}-{b['upper_hz']:g} Hz: P{settings.element_order}, {b['n_dofs']} dofs"
-                          for b in bands),
+                          + (f", PML elements {b['pml_refinement']:g}x finer"
+                             if b.get("pml_refinement", 1.0) > 1 else "") for b in bands),
         "solver": bands[0]["solver"] if bands else "",
         "wavenumbers_per_frequency": f"{int(result.stats['wavenumbers'].min())}-{int(result.stats['wavenumbers'].max())}",
         "factorisations": str(int(result.stats["solves"].sum())),
         "wavenumber_solver": settings.wavenumber_solver,
         "damping": "hysteretic",
         "timings": json.dumps({f"{b['lower_hz']:g}-{b['upper_hz']:g} Hz": {
-            "dofs": b["n_dofs"], "setup_s": round(b["setup_s"], 3), "seconds": round(b["seconds"], 3)} for b in bands}),
+            "dofs": b["n_dofs"], "setup_s": round(b["setup_s"], 3), "seconds": round(b["seconds"], 3),
+            "pml_refinement": b.get("pml_refinement", 1.0),
+            "pml_error_ratio": _json_number(b.get("pml_error_ratio", math.nan))} for b in bands}),
     }
     if model.surface_y_m is not None:  # the section's drawing for the surface figures (coupling.prediction)
         attrs["surface_y_m"] = repr(float(model.surface_y_m))

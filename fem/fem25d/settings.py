@@ -53,7 +53,15 @@ class Fem25dSettings:
     pml_reflection_tolerance : float, default: 0.01
         Largest estimated reflection ``exp(-2 k_P ell)`` of the P wave at the band's lowest frequency.
     pml_elements : int, default: 8
-        Elements through the PML thickness (at least; finer where the wavelength rule asks).
+        Elements through the PML thickness (at least; finer where the wavelength rule asks, or
+        where the PML check asks).
+    pml_tolerance : float, default: 0.05
+        The PML check: each band's highest frequency is solved again, at the same wavenumbers, on
+        a mesh whose PML elements are 1.5 times smaller; where the FRFs differ by more than this
+        (relative to the level at each distance, with the sampling's ``transform_floor``), the
+        finer mesh becomes the band's and is checked in turn (:func:`fem.fem25d.frf._checked_band_section`).
+    pml_max_refinements : int, default: 2
+        PML checks per band at most (0: no check, the mesh of ``pml_elements``, as before issue 12).
     study_margin_m : float or None, default: 2.0
         Soil between the lining and the PML (m); ``None`` takes the site's ``model.study_radial_m``.
         The PML absorbs at any distance, so this only sets where in-section fields are available.
@@ -95,6 +103,8 @@ class Fem25dSettings:
     pml_stretch_wavelengths: float | None = None
     pml_reflection_tolerance: float = 0.01
     pml_elements: int = 8
+    pml_tolerance: float = 0.05
+    pml_max_refinements: int = 2
     study_margin_m: float | None = 2.0
     band_upper_edges_hz: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0, 60.0, 90.0, 120.0, 150.0,
                                               180.0, 210.0, 240.0, 270.0, 300.0)
@@ -124,6 +134,11 @@ class Fem25dSettings:
             raise ValueError(f"pml_reflection_tolerance must be in (0, 1) (reflection coefficient), "
                              f"got {self.pml_reflection_tolerance!r}")
         _check("pml_elements", self.pml_elements, "(elements)", integer=True)
+        _check("pml_tolerance", self.pml_tolerance, "(relative FRF change)")
+        if isinstance(self.pml_max_refinements, bool) or not isinstance(self.pml_max_refinements, int) \
+                or not 0 <= self.pml_max_refinements <= 6:
+            raise ValueError(f"pml_max_refinements must be an integer in 0..6 (PML checks per band; 0 disables "
+                             f"the check), got {self.pml_max_refinements!r}")
         if self.study_margin_m is not None:
             _check("study_margin_m", self.study_margin_m, "m")
         edges = tuple(float(e) for e in self.band_upper_edges_hz)
@@ -147,10 +162,11 @@ class Fem25dSettings:
     @classmethod
     def fixed_sampling(cls, **overrides) -> Fem25dSettings:
         """The settings before issue 12, for comparison: the fixed wavenumber grid without error
-        control (``max_refinements = 0``) and the PML stretched one P wavelength; ``overrides``
-        as for the constructor."""
+        control (``max_refinements = 0``), the PML stretched one P wavelength and not checked
+        (``pml_max_refinements = 0``); ``overrides`` as for the constructor."""
         overrides.setdefault("sampling", WavenumberSampling(max_refinements=0))
         overrides.setdefault("pml_stretch_wavelengths", 1.0)
+        overrides.setdefault("pml_max_refinements", 0)
         return cls(**overrides)
 
     @property
