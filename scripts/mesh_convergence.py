@@ -419,9 +419,11 @@ def _study_25d(args, site: dict) -> int:
             raise ValueError(f"--tolerance-divisor must be a finite number >= 1 (1: the mesh levels at the default "
                              f"tolerances), got {divisor}; use e.g. 10")
         # The site's 2.5D settings (as `fem.soil_model` makes them), with its bands up to f_max
-        # solved in this process so that the timings are of one core.
+        # solved in this process so that the timings are of one core; without the PML check,
+        # which would refine the PML of some levels and not of others: the levels are uniform
+        # scalings of one mesh, and the study measures the PML's share of the error itself.
         default = Fem25dSettings(distance_step_m=fem.distance_step_m, max_distance_m=max_distance,
-                                 band_upper_edges_hz=band_edges(args.f_max_hz), workers=1)
+                                 band_upper_edges_hz=band_edges(args.f_max_hz), workers=1, pml_max_refinements=0)
         tight = tightened(default, divisor)
         levels_settings = [scaled_settings(tight, s) for s in factors]
     except (ValueError, TypeError) as err:

@@ -286,7 +286,7 @@ def compute_section_frf(
         results = (item for item in ())  # a generator: closing() below closes it
     elif in_process:
         results = ((indices, _solve_band(model, settings, lower, upper, frequency[indices],
-                                         lambda n, w=weight[lower]: bar.update(n * w)))
+                                         lambda n, w=weight[lower]: _advance(bar, n * w)))
                    for lower, upper, indices in bands)
     elif client is not None:
         results = _dask_bands(client, model, settings, bands, frequency)
@@ -300,9 +300,15 @@ def compute_section_frf(
             if store is not None:
                 store.save(indices, band_invert, band_receivers, wavenumbers, solves, band_stats)
             if not in_process:  # a Dask task reports its band when it is done
-                bar.update(weight[float(frequency[indices[0]])] * indices.size)
+                _advance(bar, weight[float(frequency[indices[0]])] * indices.size)
     stats["bands"].sort(key=lambda b: b["lower_hz"])
     return SectionFRF(frequency, distance, invert, receivers, stats)
+
+
+def _advance(bar, seconds: float) -> None:
+    """Advance the progress bar by estimated seconds of work, never past its total (the bands'
+    shares add up to it only to rounding)."""
+    bar.update(min(seconds, max(bar.total - bar.n, 0.0)))
 
 
 class _BandStore:
@@ -516,24 +522,25 @@ def _checked_band_section(model, settings, upper, pml, top_hz):
     band's mesh and again, at the same wavenumbers (so the sampling's error cancels), on a mesh
     whose PML elements are :data:`PML_REFINEMENT_STEP` times smaller. If the FRFs differ by more
     than ``pml_tolerance`` (relative, with the transform's floor) at any distance and output, the
-    finer mesh becomes the band's and is checked the same way, at most ``pml_max_refinements``
-    times (then a warning). Returns ``(section, (k, transformed, report) at top_hz, check)``,
+    finer mesh becomes the band's and is checked the same way: at most ``pml_max_refinements``
+    refinements, and the last mesh is always checked (a warning if it fails). Returns ``(section, (k, transformed, report) at top_hz, check)``,
     ``check`` a dict of the refinement and the last error ratio; the unused sections are released.
     """
     current = _BandSection(model, settings, upper, pml)
     refinement, ratio, check_solves = 1.0, math.nan, 0
     try:
         top = current.transform(top_hz)
-        for _ in range(settings.pml_max_refinements):
+        for refinements in range(settings.pml_max_refinements + 1 if settings.pml_max_refinements else 0):
             finer = _BandSection(model, settings, upper, pml, pml_refinement=refinement * PML_REFINEMENT_STEP)
             try:
                 ratio = pml_error_ratio(top[1], finer.transform_at(top[0], top_hz), settings)
-                if ratio > 1:  # the finer mesh becomes the band's
+                keep = ratio > 1 and refinements < settings.pml_max_refinements  # the finer mesh becomes the band's
+                if keep:
                     top = finer.transform(top_hz)
             except BaseException:
                 finer.release()
                 raise
-            if ratio <= 1:
+            if not keep:
                 check_solves += finer.n_solves
                 finer.release()
                 break
@@ -543,10 +550,10 @@ def _checked_band_section(model, settings, upper, pml, top_hz):
     except BaseException:
         current.release()
         raise
-    if settings.pml_max_refinements and ratio > 1:
-        logger.warning("band up to %.0f Hz: the PML still changes the FRFs at %.0f Hz by %.2g times "
-                       "pml_tolerance after %d refinements; raise pml_max_refinements or pml_elements",
-                       upper, top_hz, ratio, settings.pml_max_refinements)
+    if ratio > 1:
+        logger.warning("band up to %.0f Hz: after %d refinements the PML still changes the FRFs at %.0f Hz by "
+                       "%.2g times pml_tolerance; raise pml_max_refinements or pml_elements",
+                       upper, settings.pml_max_refinements, top_hz, ratio)
     return current, top, {"pml_refinement": refinement, "pml_error_ratio": ratio, "pml_check_solves": check_solves}
 
 

@@ -61,7 +61,8 @@ class Fem25dSettings:
         (relative to the level at each distance, with the sampling's ``transform_floor``), the
         finer mesh becomes the band's and is checked in turn (:func:`fem.fem25d.frf._checked_band_section`).
     pml_max_refinements : int, default: 2
-        PML checks per band at most (0: no check, the mesh of ``pml_elements``, as before issue 12).
+        Refinements of a band's PML at most (the last mesh is checked too, with a warning if it
+        fails); 0: no check, the mesh of ``pml_elements``, as before issue 12.
     study_margin_m : float or None, default: 2.0
         Soil between the lining and the PML (m); ``None`` takes the site's ``model.study_radial_m``.
         The PML absorbs at any distance, so this only sets where in-section fields are available.
