@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 
 MODELS = ("fem3d", "fem2.5d")
 #: Version of the 2.5D request; bump it when a change of `fem.fem25d` changes its results.
-MODEL_VERSION_25D = "fem2.5d-2"
+MODEL_VERSION_25D = "fem2.5d-1"
 
 
 def soil_model(site: dict) -> str:
@@ -61,6 +61,9 @@ def _request_key_25d(site: dict, fem: FemSettings) -> str:
     rail = site.get("rail", {})
     settings = asdict(settings_25d(fem))
     settings.pop("workers")  # results do not depend on it
+    if not settings["pml_max_refinements"]:  # the PML check off computes what the code before it did
+        settings.pop("pml_max_refinements")
+        settings.pop("pml_tolerance")
     content = {
         "version": MODEL_VERSION_25D,
         **{name: site.get(name, {}) for name in ("tunnel", "soil")},

@@ -74,7 +74,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="lined-tunnel validation against the pipe-in-pipe solution (homogeneous soil)")
     parser.add_argument("--pml-check", action="store_true",
                         help="--lined: the top frequency of every band solved alone with the PML unchecked (8 "
-                             "elements), unchecked with 16 elements, and checked (the defaults), against the "
+                             "elements, the default), unchecked with 16 elements, and checked (pml_max_refinements = 2), against the "
                              "pipe-in-pipe solution; writes pml_check.csv")
     parser.add_argument("--reference-frequencies", type=str, default="1,2,5,10,20,32,50,63,80,100,125,160,200,250,300",
                         help="--lined: comma-separated frequencies (Hz) of the comparison, each in the sweep; "
@@ -263,7 +263,7 @@ def _pml_check(args, site: dict, frequency, settings_kw: dict) -> None:
     base = Fem25dSettings(**settings_kw)
     receivers = {r.name: (r.x_m, r.y_m) for r in model.receivers}
     variants = {"unchecked_8": dict(pml_max_refinements=0), "unchecked_16": dict(pml_max_refinements=0, pml_elements=16),
-                "checked": {}}
+                "checked": dict(pml_max_refinements=2)}
     rows = []
     print("PML check: each band's top frequency alone, 2.5D FEM vs pipe-in-pipe, median / p90 / worst dB "
           "(worst where |H_exact| > 1e-5 of the driving point) over the distances, invert line")

@@ -449,7 +449,9 @@ def test_pml_check_refines_where_the_pml_changes_the_frfs_and_only_there(caplog)
                   distance_step_m=1.0, band_upper_edges_hz=(30.0,))
     frequency = np.array([25.0, 30.0])
     unchecked = _solve_band(model, Fem25dSettings(pml_max_refinements=0, **common), 25.0, 30.0, frequency)
-    loose = _solve_band(model, Fem25dSettings(pml_tolerance=10.0, **common), 25.0, 30.0, frequency)
+    loose = _solve_band(model, Fem25dSettings(pml_tolerance=10.0, pml_max_refinements=2, **common), 25.0, 30.0,
+                        frequency)
+    assert Fem25dSettings().pml_max_refinements == 0  # opt-in (docs/fem25d.md)
     assert unchecked[4]["pml_refinement"] == 1.0 and math.isnan(unchecked[4]["pml_error_ratio"])
     assert loose[4]["pml_refinement"] == 1.0 and loose[4]["n_dofs"] == unchecked[4]["n_dofs"]
     assert 0 < loose[4]["pml_error_ratio"] <= 1 and loose[4]["pml_check_solves"] > 0

@@ -193,12 +193,13 @@ def _top_of_the_17_32_hz_band(exact, **overrides):
 
 
 @pytest.mark.slow
-def test_fe_frfs_match_pipe_in_pipe_at_the_top_of_the_17_32_hz_band(exact_32hz):
-    # the point that failed in the full sweep (3.4 dB at 35.25 m), with the default settings: the
-    # PML check refines the band's PML there (docs/fem25d.md); without the check it fails
-    for median, p90, worst in _top_of_the_17_32_hz_band(exact_32hz):
+def test_the_pml_check_fixes_the_top_of_the_17_32_hz_band(exact_32hz):
+    # the point that failed in the full sweep (3.4 dB at 35.25 m): the PML check (opt-in,
+    # docs/fem25d.md) refines the band's PML there and meets the criteria; without it (the
+    # default) the point fails
+    for median, p90, worst in _top_of_the_17_32_hz_band(exact_32hz, pml_max_refinements=2):
         assert median < 0.5 and p90 < 1.0 and worst < 2.0, (median, p90, worst)
-    unchecked = _top_of_the_17_32_hz_band(exact_32hz, pml_max_refinements=0)
+    unchecked = _top_of_the_17_32_hz_band(exact_32hz)
     assert max(worst for _, _, worst in unchecked) > 2.0, unchecked
 
 

@@ -523,11 +523,15 @@ def _checked_band_section(model, settings, upper, pml, top_hz):
     whose PML elements are :data:`PML_REFINEMENT_STEP` times smaller. If the FRFs differ by more
     than ``pml_tolerance`` (relative, with the transform's floor) at any distance and output, the
     finer mesh becomes the band's and is checked the same way: at most ``pml_max_refinements``
-    refinements, and the last mesh is always checked (a warning if it fails). Returns ``(section, (k, transformed, report) at top_hz, check)``,
-    ``check`` a dict of the refinement and the last error ratio; the unused sections are released.
+    refinements, and the last mesh is always checked (a warning if it fails). Returns
+    ``(section, top, check)``: ``top`` the ``(k, transformed, report)`` of ``top_hz`` (``None``
+    without a check, ``pml_max_refinements = 0``), ``check`` a dict of the refinement and the last
+    error ratio; the unused sections are released.
     """
     current = _BandSection(model, settings, upper, pml)
     refinement, ratio, check_solves = 1.0, math.nan, 0
+    if not settings.pml_max_refinements:  # no check: the band's frequencies in order, as before it
+        return current, None, {"pml_refinement": refinement, "pml_error_ratio": ratio, "pml_check_solves": 0}
     try:
         top = current.transform(top_hz)
         for refinements in range(settings.pml_max_refinements + 1 if settings.pml_max_refinements else 0):
@@ -573,7 +577,7 @@ def _solve_band_unlimited(model, settings, lower, upper, frequency, tick):
     try:
         for i, f in enumerate(frequency):
             before = band.n_solves
-            k, transformed, report = top if f == top_hz else band.transform(f)
+            k, transformed, report = top if top is not None and f == top_hz else band.transform(f)
             solves[i] = band.n_solves - before
             invert[i] = transformed[:, 0]
             receivers[i] = transformed[:, 1:].T
@@ -650,8 +654,8 @@ def to_soil_frf(result: SectionFRF, model: SectionModel, settings: Fem25dSetting
         "damping": "hysteretic",
         "timings": json.dumps({f"{b['lower_hz']:g}-{b['upper_hz']:g} Hz": {
             "dofs": b["n_dofs"], "setup_s": round(b["setup_s"], 3), "seconds": round(b["seconds"], 3),
-            "pml_refinement": b.get("pml_refinement", 1.0),
-            "pml_error_ratio": _json_number(b.get("pml_error_ratio", math.nan))} for b in bands}),
+            **({"pml_refinement": b["pml_refinement"], "pml_error_ratio": _json_number(b["pml_error_ratio"])}
+               if math.isfinite(b.get("pml_error_ratio", math.nan)) else {})} for b in bands}),
     }
     if model.surface_y_m is not None:  # the section's drawing for the surface figures (coupling.prediction)
         attrs["surface_y_m"] = repr(float(model.surface_y_m))

@@ -60,9 +60,11 @@ class Fem25dSettings:
         a mesh whose PML elements are 1.5 times smaller; where the FRFs differ by more than this
         (relative to the level at each distance, with the sampling's ``transform_floor``), the
         finer mesh becomes the band's and is checked in turn (:func:`fem.fem25d.frf._checked_band_section`).
-    pml_max_refinements : int, default: 2
+    pml_max_refinements : int, default: 0
         Refinements of a band's PML at most (the last mesh is checked too, with a warning if it
-        fails); 0: no check, the mesh of ``pml_elements``, as before issue 12.
+        fails); 0: no check, the mesh of ``pml_elements``. Off by default: on the surface site the
+        finer PML also refines the soil next to it, whose mesh error the check then reads as the
+        PML's (docs/fem25d.md, "The fix ... and why it is not the default yet").
     study_margin_m : float or None, default: 2.0
         Soil between the lining and the PML (m); ``None`` takes the site's ``model.study_radial_m``.
         The PML absorbs at any distance, so this only sets where in-section fields are available.
@@ -105,7 +107,7 @@ class Fem25dSettings:
     pml_reflection_tolerance: float = 0.01
     pml_elements: int = 8
     pml_tolerance: float = 0.05
-    pml_max_refinements: int = 2
+    pml_max_refinements: int = 0
     study_margin_m: float | None = 2.0
     band_upper_edges_hz: tuple[float, ...] = (2.0, 4.0, 8.0, 16.0, 32.0, 60.0, 90.0, 120.0, 150.0,
                                               180.0, 210.0, 240.0, 270.0, 300.0)
