@@ -27,8 +27,9 @@ to the graded zone in the same place: the radius beyond the study radius and the
 beyond the study length are stretched into the complex plane, ``r -> r~ = r + (1 - i) ell
 (d_r / L)**3`` and ``z -> z + (1 - i) ell (d_z / L)**3`` (depths ``d`` into a layer of thickness
 ``L``), the 2.5D model's stretch (`fem.fem25d.pml`: ``beta = 3 ell / L (d / L)**2``, the factor
-``1 - i`` and the stretch length ``ell`` from the reflection ``exp(-2 k_P ell)`` of the longest
-wave at the band's lowest frequency). The weak form is the elastic one in the stretched
+``1 - i`` and the stretch length ``ell`` from the reflection ``exp(-2 k_P ell)`` of the P
+wave at the design frequency: the band's lowest, or its geometric centre, ``[model]
+pml_design_frequency``, `pml_design_frequency_hz`). The weak form is the elastic one in the stretched
 coordinates: gradients ``grad u J^-1`` and volumes ``det J dV`` with ``J = dx~/dx``, which in the
 cylindrical frame is ``diag(s_r, r~/r, s_z)``; ``J`` is symmetric, so the operators stay complex
 *symmetric* (PARDISO's ``L D L^T``). The stretch does not depend on frequency: it is fixed per
@@ -54,6 +55,8 @@ __all__ = [
     "RayleighCoefficients",
     "absorbing_zone_ratio",
     "fit_rayleigh",
+    "pml_design_frequency_hz",
+    "pml_stretch_length_m",
     "rayleigh_ratio",
 ]
 
@@ -182,8 +185,8 @@ class DampingModel:
         Exponent of the rise of the ratio with depth into the zone, >= 1.
     pml_reflection_tolerance : float, default: 0.01
         Where the mesh's zone is a PML (``[model] absorbing = "pml"``): the round-trip reflection
-        ``exp(-2 k_P ell)`` of the P wave at the band's lowest frequency that sets the stretch
-        length ``ell`` (`pml_stretch_length_m`), in (0, 1).
+        ``exp(-2 k_P ell)`` of the P wave at the design frequency (`pml_design_frequency_hz`)
+        that sets the stretch length ``ell`` (`pml_stretch_length_m`), in (0, 1).
     """
 
     kind: str = "rayleigh"
@@ -303,12 +306,33 @@ class CylindricalPML:
         return inverse, s_r * s_t * s_z
 
 
-def pml_stretch_length_m(tolerance: float, *, band_min_hz: float, fastest_p_wave_speed_m_s: float) -> float:
+def pml_design_frequency_hz(choice: str, *, band_min_hz: float, band_max_hz: float) -> float:
+    """The frequency whose P wave a band's PML stretch is designed for, Hz.
+
+    ``choice`` is ``[model] pml_design_frequency``: ``"lowest"``, the band's lowest frequency (the
+    weakest stretch that meets the tolerance everywhere in the band, since ``k_P ell`` grows with
+    frequency), or ``"centre"``, the band's geometric centre ``sqrt(f_low f_high)``: a stretch
+    ``sqrt(f_high / f_low)`` times weaker, which the layer's elements still resolve at the
+    band's highest frequency, where the lowest frequency's stretch makes the field decay within
+    the first element and the discrete layer reflects (measured, docs/fem.md "Absorbing zone:
+    measured").
+    """
+    from mesh.params import PML_DESIGN_FREQUENCIES
+
+    check_choice("model.pml_design_frequency", choice, PML_DESIGN_FREQUENCIES)
+    low = check_positive("band_min_hz", band_min_hz, unit="Hz")
+    high = check_positive("band_max_hz", band_max_hz, unit="Hz")
+    if high < low:
+        raise ValueError(f"band_max_hz = {high:g} Hz is below band_min_hz = {low:g} Hz: a band needs "
+                         "f_low <= f_high")
+    return low if choice == "lowest" else float(np.sqrt(low * high))
+
+
+def pml_stretch_length_m(tolerance: float, *, design_frequency_hz: float, fastest_p_wave_speed_m_s: float) -> float:
     """The weakest stretch length whose round-trip reflection ``exp(-2 k_P ell)`` of the P wave at
-    ``band_min_hz`` meets ``tolerance`` (`fem.fem25d.pml.stretch_length_for_reflection`), m."""
+    ``design_frequency_hz`` meets ``tolerance`` (`fem.fem25d.pml.stretch_length_for_reflection`), m."""
     from .fem25d.pml import stretch_length_for_reflection
 
-    f = check_positive("band_min_hz", band_min_hz, unit="Hz")
+    f = check_positive("design_frequency_hz", design_frequency_hz, unit="Hz")
     c = check_positive("fastest_p_wave_speed_m_s", fastest_p_wave_speed_m_s, unit="m/s")
     return stretch_length_for_reflection(float(tolerance), 2 * np.pi * f / c)
-

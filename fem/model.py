@@ -9,7 +9,7 @@ The mesh is any object with the attributes of ``mesh.TunnelMesh`` (`docs/interfa
 ``skfem`` (P1 ``MeshTet``), ``material`` (index per element), ``materials``,
 ``absorbing_depth_m`` (per element), ``absorbing_thickness_m`` and ``boundaries``; where its
 ``layout.absorbing`` is ``"pml"`` (``[model] absorbing``), the zone is the perfectly matched
-layer of `fem.damping.CylindricalPML`, stretched for ``layout.band_min_hz`` (`band_pml`).
+layer of `fem.damping.CylindricalPML`, stretched for the band's design frequency (`band_pml`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly import Operators, assemble_operators, dof_components, dof_locations, vector_element
-from .damping import ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_stretch_length_m
+from .damping import (ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_design_frequency_hz,
+                      pml_stretch_length_m)
 from .harmonic import HarmonicProblem, constrained_dofs
 from .materials import as_elastic_material
 from .solvers import make_solver
@@ -44,14 +45,18 @@ def absorbing_kind(mesh) -> str:
 
 def band_pml(mesh, damping: DampingModel) -> CylindricalPML:
     """The PML of a mesh whose ``layout.absorbing`` is ``"pml"``: its zone, stretched so that the P
-    wave of the fastest soil at the band's lowest frequency (``layout.band_min_hz``) comes back with
-    ``damping.pml_reflection_tolerance`` (`fem.damping.pml_stretch_length_m`)."""
+    wave of the fastest soil at the band's design frequency comes back with
+    ``damping.pml_reflection_tolerance`` (`fem.damping.pml_stretch_length_m`). The design frequency
+    is ``layout.pml_design_frequency`` of the band from ``layout.band_min_hz`` to the mesh's
+    ``rule.f_max_hz`` (`fem.damping.pml_design_frequency_hz`)."""
     layout = mesh.layout
     if layout.band_min_hz is None:
         raise ValueError("a PML needs the band's lowest frequency: build the mesh with band_min_hz "
                          "(mesh.build(..., band_min_hz=F)), or set [model] absorbing = \"graded\"")
     soil = [as_elastic_material(m) for m in mesh.materials[1 if layout.has_tunnel else 0:]]
-    stretch = pml_stretch_length_m(damping.pml_reflection_tolerance, band_min_hz=layout.band_min_hz,
+    design_hz = pml_design_frequency_hz(layout.pml_design_frequency, band_min_hz=layout.band_min_hz,
+                                        band_max_hz=mesh.rule.f_max_hz)
+    stretch = pml_stretch_length_m(damping.pml_reflection_tolerance, design_frequency_hz=design_hz,
                                    fastest_p_wave_speed_m_s=max(m.pressure_wave_speed_m_s for m in soil))
     return CylindricalPML(layout.study_radius_m, layout.study_length_m, layout.absorbing_thickness_m, stretch)
 

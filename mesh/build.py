@@ -116,7 +116,7 @@ def plan_tunnel(domain: TunnelDomain, f_max_hz: float, *, settings: MeshSettings
     layout = Layout("tunnel", ri, ro, rs, ra, extent.study_length_m,
                     extent.study_length_m + thickness, tuple(spans), tuple(present),
                     0.5 * domain.footprint.length_m, 0.5 * domain.footprint.width_m,
-                    extent.absorbing, band_min_hz)
+                    extent.absorbing, band_min_hz, extent.pml_design_frequency)
     rule = rule_for(present)
     _check_absorbing(thickness, rule)
     return layout, rule
@@ -139,7 +139,7 @@ def plan_full_space(domain: FullSpaceDomain, f_max_hz: float, *, settings: MeshS
     rs, ls = domain.study_radius_m, domain.study_length_m
     layout = Layout("full_space", 0.0, 0.0, rs, rs + thickness, ls, ls + thickness,
                     ((-(rs + thickness), rs + thickness),), (0,), absorbing=domain.absorbing,
-                    band_min_hz=band_min_hz)
+                    band_min_hz=band_min_hz, pml_design_frequency=domain.pml_design_frequency)
     _check_absorbing(thickness, rule)
     return layout, rule
 

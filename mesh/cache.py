@@ -44,9 +44,14 @@ MANIFEST = "SHA256SUMS"
 DEFAULT_CACHE_DIR = Path("results/cache/mesh")
 
 
+#: Layout fields that do not change the mesh (only how `fem` solves on it), left out of the key.
+NOT_IN_KEY = ("pml_design_frequency",)
+
+
 def cache_key(layout, rule, settings, gmsh_version: str) -> str:
-    """SHA-256 of the canonical JSON of everything that determines the mesh."""
-    payload = {"format": FORMAT_VERSION, "gmsh": gmsh_version, "layout": asdict(layout),
+    """SHA-256 of the canonical JSON of everything that determines the mesh (`NOT_IN_KEY` aside)."""
+    geometry = {k: value for k, value in asdict(layout).items() if k not in NOT_IN_KEY}
+    payload = {"format": FORMAT_VERSION, "gmsh": gmsh_version, "layout": geometry,
                "rule": asdict(rule), "settings": asdict(settings)}
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()

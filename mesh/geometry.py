@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .params import PML_DESIGN_FREQUENCY
+
 __all__ = ["Layout", "Entities", "build_geometry", "half_annulus_area", "BOUNDARY_NAMES"]
 
 #: Boundary (physical surface) names, in the order of ``docs/interfaces.md``.
@@ -53,8 +55,10 @@ class Layout:
     ``layer_spans_y_m[i] = (bottom, top)`` of the soil layer ``layer_index[i]`` (its index in the
     site file), clipped to the model; only layers present in the model are listed.
     ``absorbing`` ("graded" or "pml", ``[model] absorbing``) says what the zone between the study
-    area and the outer faces is, and ``band_min_hz`` the lowest frequency it was laid out for
-    (None: not given), at which `fem` fixes a PML's stretch.
+    area and the outer faces is, ``band_min_hz`` the lowest frequency it was laid out for
+    (None: not given), and ``pml_design_frequency`` ("lowest" or "centre", ``[model]
+    pml_design_frequency``) where in the band `fem` fixes a PML's stretch; neither changes the
+    mesh, so the mesh cache's key leaves the latter out (`mesh.cache.cache_key`).
     """
 
     kind: str
@@ -70,6 +74,7 @@ class Layout:
     footprint_half_width_m: float = 0.0
     absorbing: str = "graded"
     band_min_hz: float | None = None
+    pml_design_frequency: str = PML_DESIGN_FREQUENCY
 
     @property
     def has_tunnel(self) -> bool:

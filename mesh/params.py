@@ -349,6 +349,11 @@ def _absorbing(name: str, value: Any) -> float | str:
 
 #: ``[model] absorbing``: the paper's graded damping zone, or a perfectly matched layer (`fem.damping`).
 ABSORBING_KINDS = ("graded", "pml")
+#: ``[model] pml_design_frequency``: where in the band a PML's stretch is designed
+#: (`fem.damping.pml_design_frequency_hz`): the band's lowest frequency, or its geometric centre.
+PML_DESIGN_FREQUENCIES = ("lowest", "centre")
+#: Its default, measured (docs/fem.md, "Absorbing zone: measured").
+PML_DESIGN_FREQUENCY = "lowest"
 
 
 @dataclass(frozen=True)
@@ -372,6 +377,10 @@ class ModelExtent:
         What absorbs the outgoing waves (``docs/fem.md``): ``"graded"``, the paper's zone of damping
         rising with depth; ``"pml"``, a perfectly matched layer (complex stretch of the radius and
         the axial coordinate, fixed per band).
+    pml_design_frequency : {"lowest", "centre"}, default: `PML_DESIGN_FREQUENCY`
+        With ``absorbing = "pml"``: the frequency whose P wave the stretch is designed to absorb
+        (``fem.damping.pml_design_frequency_hz``): the band's lowest, or its geometric centre
+        ``sqrt(f_low f_high)``, which a wide band's highest frequency still resolves.
     """
 
     study_radial_m: float = 5.0
@@ -379,6 +388,7 @@ class ModelExtent:
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
     absorbing: str = "graded"
+    pml_design_frequency: str = PML_DESIGN_FREQUENCY
 
     def __post_init__(self):
         object.__setattr__(self, "study_radial_m",
@@ -386,6 +396,7 @@ class ModelExtent:
         object.__setattr__(self, "study_length_m",
                            v.positive("model.study_length_m", self.study_length_m, "m"))
         v.choice("model.absorbing", self.absorbing, ABSORBING_KINDS)
+        v.choice("model.pml_design_frequency", self.pml_design_frequency, PML_DESIGN_FREQUENCIES)
         object.__setattr__(self, "absorbing_thickness_m", _absorbing(
             "model.absorbing_thickness_m", self.absorbing_thickness_m))
         object.__setattr__(self, "absorbing_thickness_cap_m", v.positive(
@@ -577,6 +588,7 @@ class FullSpaceDomain:
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
     absorbing: str = "graded"
+    pml_design_frequency: str = PML_DESIGN_FREQUENCY
 
     def __post_init__(self):
         if not isinstance(self.material, Material):
@@ -586,6 +598,7 @@ class FullSpaceDomain:
         length = self.study_radius_m if self.study_length_m is None else self.study_length_m
         object.__setattr__(self, "study_length_m", v.positive("study_length_m", length, "m"))
         v.choice("absorbing", self.absorbing, ABSORBING_KINDS)
+        v.choice("pml_design_frequency", self.pml_design_frequency, PML_DESIGN_FREQUENCIES)
         object.__setattr__(self, "absorbing_thickness_m", _absorbing(
             "absorbing_thickness_m", self.absorbing_thickness_m))
         object.__setattr__(self, "absorbing_thickness_cap_m", v.positive(

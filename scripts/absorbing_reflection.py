@@ -7,9 +7,11 @@ at the origin, and the vertical displacement at points 1 m to the edge of the st
 the lowest and the highest frequency of each band. For every band two zone thicknesses are
 meshed, the graded zone's ``"auto"`` (one P wavelength at the band's lowest frequency, capped at
 5 m) and the PML's ``"auto"`` (`mesh.build.PML_ELEMENTS` elements of the band's size bound), and
-on each mesh both kinds are solved: the same mesh, the same dofs, the same cost.
+on each mesh the graded zone and the PML with each design frequency of its stretch (``[model]
+pml_design_frequency``: the band's lowest, its geometric centre) are solved: the same mesh, the
+same dofs, the same cost.
 
-Printed and written to ``OUT/absorbing_reflection.csv``, per band, thickness, kind and frequency:
+Printed and written to ``OUT/absorbing_reflection.csv``, per band, thickness, kind, design and frequency:
 the largest and RMS relative error, the reflection bound (the largest error anywhere over the
 incident amplitude at the edge of the study area, `fem.validation`), the free dofs and the wall
 time of the model (assembly, analysis, two solves).
@@ -30,19 +32,20 @@ import numpy as np
 
 import mesh as mesh_pkg
 from coupling.greens import FullSpace, stokes_green
-from fem.damping import DampingModel
+from fem.damping import DampingModel, pml_design_frequency_hz
 from fem.frf import point_operator
 from fem.loads import point_load
-from fem.model import HarmonicModel
+from fem.model import HarmonicModel, band_pml
 from fem.validation import comparison_points
 from mesh.build import plan_full_space
-from mesh.params import FullSpaceDomain, Material, MeshSettings
+from mesh.params import PML_DESIGN_FREQUENCIES, FullSpaceDomain, Material, MeshSettings
 
 logger = logging.getLogger("absorbing_reflection")
 
 SOIL = {"shear_wave_speed_m_s": 400.0, "poisson_ratio": 0.3, "density_kg_m3": 2000.0}
 DAMPING_RATIO = 0.03
-COLUMNS = ("band_hz", "frequency_hz", "thickness_m", "absorbing", "pml_reflection_tolerance", "free_dofs", "max_relative_error",
+COLUMNS = ("band_hz", "frequency_hz", "thickness_m", "absorbing", "pml_design_frequency", "pml_design_hz",
+           "pml_stretch_length_m", "pml_reflection_tolerance", "free_dofs", "max_relative_error",
            "rms_relative_error", "reflection_bound", "model_wall_s")
 
 
@@ -68,7 +71,11 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--thicknesses-m", type=float, nargs="*", default=None,
                         help="zone thicknesses to mesh, m (default: the graded and the PML \"auto\")")
     parser.add_argument("--pml-reflection-tolerance", type=float, default=DampingModel().pml_reflection_tolerance,
-                        help="the PML's design reflection at the band's lowest frequency (default 0.01)")
+                        help="the PML's design reflection at its design frequency (default 0.01)")
+    parser.add_argument("--pml-design-frequencies", nargs="+", choices=PML_DESIGN_FREQUENCIES,
+                        default=list(PML_DESIGN_FREQUENCIES),
+                        help="the PML designs to solve: at the band's lowest frequency, at its geometric centre "
+                             "(default: both)")
     args = parser.parse_args(argv)
     if not args.study_radius_m > 0 or not args.max_element_size_m > 0:
         parser.error("--study-radius-m and --max-element-size-m must be > 0 (m)")
@@ -94,8 +101,11 @@ def main(argv=None) -> list[dict]:
             domain = FullSpaceDomain(material=material, study_radius_m=args.study_radius_m,
                                      absorbing_thickness_m=float(thickness))
             tm = mesh_pkg.build_full_space(domain, high, settings=settings, band_min_hz=low, cache_dir=None)
-            for kind in ("graded", "pml"):  # the same mesh: the same dofs
-                same = dataclasses.replace(tm, layout=dataclasses.replace(tm.layout, absorbing=kind))
+            variants = [("graded", "")] + [("pml", design) for design in args.pml_design_frequencies]
+            for kind, design in variants:  # the same mesh: the same dofs
+                same = dataclasses.replace(tm, layout=dataclasses.replace(
+                    tm.layout, absorbing=kind, pml_design_frequency=design or tm.layout.pml_design_frequency))
+                pml = band_pml(same, damping) if kind == "pml" else None
                 t0 = time.perf_counter()
                 model = HarmonicModel.from_mesh(same, order=p, damping=damping, solver="auto")
                 load = point_load(tm.skfem, model.dofs, tm.load_point_m, (0.0, -0.25, 0.0))  # a quarter of 1 N
@@ -113,20 +123,22 @@ def main(argv=None) -> list[dict]:
                 dofs = model.problem.size
                 model.close()
                 for f, largest, rms, bound in results:
-                    row = dict(zip(COLUMNS, (f"{low:g}-{high:g}", f, float(thickness), kind, args.pml_reflection_tolerance,
-                                             dofs, largest, rms,
-                                             bound, wall)))
+                    design_hz = "" if pml is None else pml_design_frequency_hz(design, band_min_hz=low, band_max_hz=high)
+                    row = dict(zip(COLUMNS, (f"{low:g}-{high:g}", f, float(thickness), kind, design, design_hz,
+                                             "" if pml is None else pml.stretch_length_m,
+                                             args.pml_reflection_tolerance, dofs, largest, rms, bound, wall)))
                     rows.append(row)
                     logger.info("%s", row)
                 with open(args.out / "absorbing_reflection.csv", "w", newline="") as handle:
                     writer = csv.DictWriter(handle, fieldnames=COLUMNS)
                     writer.writeheader()
                     writer.writerows(rows)
-    print("| band (Hz) | f (Hz) | zone (m) | absorbing | free dofs | max rel. error | RMS rel. error "
+    print("| band (Hz) | f (Hz) | zone (m) | absorbing | PML design | free dofs | max rel. error | RMS rel. error "
           "| reflection bound | model wall (s) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['band_hz']} | {r['frequency_hz']:g} | {r['thickness_m']:.3g} | {r['absorbing']} | {r['free_dofs']} "
+        print(f"| {r['band_hz']} | {r['frequency_hz']:g} | {r['thickness_m']:.3g} | {r['absorbing']} "
+              f"| {r['pml_design_frequency'] or '-'} | {r['free_dofs']} "
               f"| {r['max_relative_error']:.3f} | {r['rms_relative_error']:.3f} | {r['reflection_bound']:.3f} "
               f"| {r['model_wall_s']:.0f} |")
     return rows

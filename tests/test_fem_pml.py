@@ -8,7 +8,7 @@ from skfem import BilinearForm, CellBasis, FacetBasis, LinearForm, MeshTet, asm
 from skfem.helpers import dot
 
 from fem.assembly import assemble_operators, dof_components, dof_locations, vector_element
-from fem.damping import CylindricalPML, DampingModel, pml_stretch_length_m
+from fem.damping import CylindricalPML, DampingModel, pml_design_frequency_hz, pml_stretch_length_m
 from fem.harmonic import HarmonicProblem, constrained_dofs
 from fem.materials import ElasticMaterial
 from fem.model import band_pml, element_properties
@@ -100,7 +100,7 @@ def column_top(order, absorbing, frequency_hz=100.0, study_m=5.0, layer_m=2.0, d
         ("near", lambda x: np.isclose(x[2], 0)), ("far", lambda x: np.isclose(x[2], length)))}
     damping = DampingModel(kind="hysteretic", pml_reflection_tolerance=tolerance)
     if absorbing == "pml":
-        stretch = pml_stretch_length_m(damping.pml_reflection_tolerance, band_min_hz=frequency_hz,
+        stretch = pml_stretch_length_m(damping.pml_reflection_tolerance, design_frequency_hz=frequency_hz,
                                        fastest_p_wave_speed_m_s=SAND.pressure_wave_speed_m_s)
         ops = operators(mesh, order, CylindricalPML(100.0, study_m, layer_m, stretch))
     else:
@@ -158,6 +158,12 @@ def test_band_pml_from_the_mesh_layout_and_its_errors():
     k_p = 2 * np.pi * 20.0 / material.pressure_wave_speed_m_s
     assert np.exp(-2 * k_p * pml.stretch_length_m) == pytest.approx(damping.pml_reflection_tolerance)
     assert (pml.study_radius_m, pml.study_length_m, pml.thickness_m) == (2.0, 2.0, tm.absorbing_thickness_m)
+    # designed at the band's geometric centre (20-40 Hz: 28.3 Hz): the P wave there meets the tolerance,
+    # with a stretch sqrt(40 / 20) times weaker
+    centre = dataclasses.replace(tm, layout=dataclasses.replace(tm.layout, pml_design_frequency="centre"))
+    weaker = band_pml(centre, damping)
+    assert np.exp(-2 * k_p * np.sqrt(2.0) * weaker.stretch_length_m) == pytest.approx(damping.pml_reflection_tolerance)
+    assert pml.stretch_length_m / weaker.stretch_length_m == pytest.approx(np.sqrt(2.0))
     # a PML keeps the material's ratio; the graded zone of the same mesh raises it
     graded = dataclasses.replace(tm, layout=dataclasses.replace(tm.layout, absorbing="graded"))
     assert np.allclose(element_properties(tm, damping)["damping_ratio"], 0.03)
@@ -167,6 +173,10 @@ def test_band_pml_from_the_mesh_layout_and_its_errors():
         band_pml(unknown, damping)
     with pytest.raises(ValueError, match="pml_reflection_tolerance"):
         DampingModel(pml_reflection_tolerance=1.0)
+    with pytest.raises(ValueError, match=r"model.pml_design_frequency.*'lowest' \| 'centre'.*'middle'"):
+        pml_design_frequency_hz("middle", band_min_hz=1.0, band_max_hz=60.0)
+    with pytest.raises(ValueError, match="band_max_hz"):
+        pml_design_frequency_hz("centre", band_min_hz=60.0, band_max_hz=1.0)
     with pytest.raises(ValueError, match="stretch_length_m"):
         CylindricalPML(1.0, 1.0, 1.0, -1.0)
 
@@ -177,16 +187,26 @@ def test_model_absorbing_key_is_checked_and_sets_the_auto_thickness():
 
     with pytest.raises(ValueError, match="model.absorbing"):
         ModelExtent(absorbing="sponge")
+    with pytest.raises(ValueError, match="model.pml_design_frequency = 'middle'.*'lowest', 'centre'"):
+        ModelExtent(absorbing="pml", pml_design_frequency="middle")
     site = {"tunnel": {"inner_radius_m": 3.4, "lining_thickness_m": 0.3, "lining_youngs_modulus_pa": 30e9,
                        "lining_poisson_ratio": 0.2, "lining_density_kg_m3": 2500.0, "lining_damping_ratio": 0.03},
             "soil": {"layers": [{"name": "sand", "shear_wave_speed_m_s": 400.0, "poisson_ratio": 0.3,
                                  "density_kg_m3": 2000.0, "damping_ratio": 0.03}]}}
     settings = MeshSettings(element_order=2)
     graded, rule = plan_tunnel(TunnelDomain.from_site(site), 150.0, settings=settings, band_min_hz=61.0)
-    pml, _ = plan_tunnel(TunnelDomain.from_site({**site, "model": {"absorbing": "pml"}}), 150.0, settings=settings,
-                         band_min_hz=61.0)
+    pml, _ = plan_tunnel(TunnelDomain.from_site({**site, "model": {"absorbing": "pml",
+                                                                   "pml_design_frequency": "centre"}}),
+                         150.0, settings=settings, band_min_hz=61.0)
     assert graded.absorbing == "graded" and graded.absorbing_thickness_m == pytest.approx(5.0)
-    assert pml.absorbing == "pml" and pml.band_min_hz == 61.0
+    assert pml.absorbing == "pml" and pml.band_min_hz == 61.0 and pml.pml_design_frequency == "centre"
+    # the design frequency does not change the mesh, so it is not in the mesh cache's key
+    from mesh.cache import cache_key
+
+    assert cache_key(pml, rule, settings, "4.13") == cache_key(
+        dataclasses.replace(pml, pml_design_frequency="lowest"), rule, settings, "4.13")
+    assert cache_key(pml, rule, settings, "4.13") != cache_key(
+        dataclasses.replace(pml, study_length_m=11.0), rule, settings, "4.13")
     assert pml.absorbing_thickness_m == pytest.approx(PML_ELEMENTS * rule.bound_m)
 
 
@@ -203,8 +223,11 @@ def test_absorbing_reflection_script_solves_both_kinds_on_the_same_mesh(tmp_path
                         "--element-order", "1", "--thicknesses-m", "1.5"])
     with open(tmp_path / "absorbing_reflection.csv") as handle:
         written = list(csv.DictReader(handle))
-    assert len(rows) == len(written) == 4
-    assert {r["absorbing"] for r in written} == {"graded", "pml"}
+    assert len(rows) == len(written) == 6  # graded, PML at the lowest and at the centre, at 20 and 40 Hz
+    assert {(r["absorbing"], r["pml_design_frequency"]) for r in written} == {
+        ("graded", ""), ("pml", "lowest"), ("pml", "centre")}
+    assert sorted({float(r["pml_design_hz"]) for r in written if r["absorbing"] == "pml"}) == pytest.approx(
+        [20.0, np.sqrt(20.0 * 40.0)])
     assert len({r["free_dofs"] for r in written}) == 1  # the same mesh for both
     assert all(float(r["max_relative_error"]) >= 0 for r in written)
     with pytest.raises(SystemExit):
