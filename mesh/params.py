@@ -353,7 +353,7 @@ ABSORBING_KINDS = ("graded", "pml")
 #: (`fem.damping.pml_design_frequency_hz`): the band's lowest frequency, or its geometric centre.
 PML_DESIGN_FREQUENCIES = ("lowest", "centre")
 #: Its default, measured (docs/fem.md, "Absorbing zone: measured").
-PML_DESIGN_FREQUENCY = "lowest"
+PML_DESIGN_FREQUENCY = "centre"
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ from fem.loads import point_load
 from fem.model import HarmonicModel, band_pml
 from fem.validation import comparison_points
 from mesh.build import plan_full_space
-from mesh.params import PML_DESIGN_FREQUENCIES, FullSpaceDomain, Material, MeshSettings
+from mesh.params import ABSORBING_KINDS, PML_DESIGN_FREQUENCIES, FullSpaceDomain, Material, MeshSettings
 
 logger = logging.getLogger("absorbing_reflection")
 
@@ -72,6 +72,8 @@ def main(argv=None) -> list[dict]:
                         help="zone thicknesses to mesh, m (default: the graded and the PML \"auto\")")
     parser.add_argument("--pml-reflection-tolerance", type=float, default=DampingModel().pml_reflection_tolerance,
                         help="the PML's design reflection at its design frequency (default 0.01)")
+    parser.add_argument("--absorbing", nargs="+", choices=ABSORBING_KINDS, default=list(ABSORBING_KINDS),
+                        help="the kinds to solve (default: both; one per process measures its peak memory)")
     parser.add_argument("--pml-design-frequencies", nargs="+", choices=PML_DESIGN_FREQUENCIES,
                         default=list(PML_DESIGN_FREQUENCIES),
                         help="the PML designs to solve: at the band's lowest frequency, at its geometric centre "
@@ -101,7 +103,8 @@ def main(argv=None) -> list[dict]:
             domain = FullSpaceDomain(material=material, study_radius_m=args.study_radius_m,
                                      absorbing_thickness_m=float(thickness))
             tm = mesh_pkg.build_full_space(domain, high, settings=settings, band_min_hz=low, cache_dir=None)
-            variants = [("graded", "")] + [("pml", design) for design in args.pml_design_frequencies]
+            variants = ([("graded", "")] if "graded" in args.absorbing else []) + (
+                [("pml", design) for design in args.pml_design_frequencies] if "pml" in args.absorbing else [])
             for kind, design in variants:  # the same mesh: the same dofs
                 same = dataclasses.replace(tm, layout=dataclasses.replace(
                     tm.layout, absorbing=kind, pml_design_frequency=design or tm.layout.pml_design_frequency))

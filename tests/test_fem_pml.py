@@ -1,6 +1,7 @@
 """The 3D model's perfectly matched layer (`fem.damping.CylindricalPML`, ``[model] absorbing``)."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -149,7 +150,8 @@ def test_band_pml_from_the_mesh_layout_and_its_errors():
     material = Material.from_shear_wave_speed("soil", shear_wave_speed_m_s=400.0, poisson_ratio=0.3,
                                               density_kg_m3=2000.0, damping_ratio=0.03)
     settings = MeshSettings(elements_per_wavelength=8.0, element_order=1)
-    tm = mesh_pkg.build_full_space(FullSpaceDomain(material=material, study_radius_m=2.0, absorbing="pml"), 40.0,
+    tm = mesh_pkg.build_full_space(FullSpaceDomain(material=material, study_radius_m=2.0, absorbing="pml",
+                                                   pml_design_frequency="lowest"), 40.0,
                                    settings=settings, band_min_hz=20.0, cache_dir=None)
     # "auto": two elements of the bound (P1, 8 per shear wavelength at 40 Hz: 1.25 m)
     assert tm.absorbing_thickness_m == pytest.approx(2 * 400.0 / (8 * 40.0))
@@ -195,11 +197,10 @@ def test_model_absorbing_key_is_checked_and_sets_the_auto_thickness():
                                  "density_kg_m3": 2000.0, "damping_ratio": 0.03}]}}
     settings = MeshSettings(element_order=2)
     graded, rule = plan_tunnel(TunnelDomain.from_site(site), 150.0, settings=settings, band_min_hz=61.0)
-    pml, _ = plan_tunnel(TunnelDomain.from_site({**site, "model": {"absorbing": "pml",
-                                                                   "pml_design_frequency": "centre"}}),
-                         150.0, settings=settings, band_min_hz=61.0)
+    pml, _ = plan_tunnel(TunnelDomain.from_site({**site, "model": {"absorbing": "pml"}}), 150.0,
+                         settings=settings, band_min_hz=61.0)
     assert graded.absorbing == "graded" and graded.absorbing_thickness_m == pytest.approx(5.0)
-    assert pml.absorbing == "pml" and pml.band_min_hz == 61.0 and pml.pml_design_frequency == "centre"
+    assert pml.absorbing == "pml" and pml.band_min_hz == 61.0 and pml.pml_design_frequency == "centre"  # the default
     # the design frequency does not change the mesh, so it is not in the mesh cache's key
     from mesh.cache import cache_key
 
@@ -232,3 +233,4 @@ def test_absorbing_reflection_script_solves_both_kinds_on_the_same_mesh(tmp_path
     assert all(float(r["max_relative_error"]) >= 0 for r in written)
     with pytest.raises(SystemExit):
         script.main(["--out", str(tmp_path), "--bands", "40:20"])
+
