@@ -16,6 +16,14 @@ estimate, the limit and the settings that change them.
   (2 kB per dof: about 43 nonzeros per row at 20 bytes, times the hierarchy's 1.5 and GMRES's
   restart vectors);
 * P2 (not measured): about twice the nonzeros per row of P1, so twice the per-dof costs;
+* a PML (``[model] absorbing = "pml"``) makes ``K, M, K_xi, M_xi`` complex (`fem.assembly`), where
+  the graded zone's are real; the factor is complex either way (``A(omega)`` is). Everything but
+  the factor is taken as `PML_BYTES_PER_DOF_RATIO` = 2 times the graded zone's, an upper bound,
+  not a band's measured peak: the four matrices' data are exactly twice the bytes, and the mesh,
+  the index arrays and the constraints do not grow. On one small mesh (354 P1 dofs, Python-side
+  peak of assembly and one solve under ``tracemalloc``) the PML's peak was 1.87x the graded
+  zone's and its matrix data 2.00x; a band's ``/usr/bin/time -v`` peak, PML against graded on the
+  same dofs, is not measured yet;
 * the reduced sweep (``[fem] sweep = "reduced"``, the default) adds its basis and temporaries,
   `fem.reduced.memory_bytes_per_dof` (an upper bound: 8.4 kB per dof with the defaults, for a
   basis of 220 vectors; the Turin 60 Hz P1 band, 77 vectors, peaked at 1.29 GiB with it against
@@ -30,14 +38,18 @@ from __future__ import annotations
 import math
 import os
 
+from mesh.params import ABSORBING_KINDS
+
 from ._validation import check_choice, check_positive
 from .solvers import SOLVERS, available_memory_bytes
 
-__all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "InsufficientMemoryError", "memory_limit_bytes",
+__all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "PML_BYTES_PER_DOF_RATIO", "InsufficientMemoryError", "memory_limit_bytes",
            "dofs_from_nodes", "pardiso_bytes", "solve_memory_bytes", "check_memory", "band_fix_advice"]
 
 BYTES_PER_DOF = 14e3
 AMG_BYTES_PER_DOF = 2e3
+#: `BYTES_PER_DOF` with a PML over the graded zone's (module docstring: measured).
+PML_BYTES_PER_DOF_RATIO = 2.0
 _PARDISO_DOFS, _PARDISO_BYTES = 412_135, 6.35e9
 #: P2 nodes per corner node of a tetrahedral mesh (corner nodes plus edges; E ~ V + T ~ 6.4 V).
 P2_NODES_PER_VERTEX = 7.4
@@ -77,18 +89,23 @@ def pardiso_bytes(dofs: float, *, precision: str = "double", order: int = 1) -> 
 
 
 def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "double", order: int = 1,
-                       limit_bytes: float | None = None, sweep: str = "per_frequency") -> tuple[str, float]:
+                       limit_bytes: float | None = None, sweep: str = "per_frequency",
+                       absorbing: str = "graded") -> tuple[str, float]:
     """``(solver that would run, estimated peak bytes)`` of one band's solve.
 
     ``"auto"`` follows `fem.solvers.make_solver`: PARDISO if it fits within the limit, else AMG.
     SuperLU is given PARDISO's estimate (its fill with a minimum-degree ordering is no smaller).
     ``sweep = "reduced"`` adds the reduced basis (`fem.reduced.memory_bytes_per_dof`).
+    ``absorbing = "pml"`` (``[model] absorbing``) scales the part outside the factor by
+    `PML_BYTES_PER_DOF_RATIO` (complex operators).
     """
     from .reduced import SWEEPS, memory_bytes_per_dof
 
     check_choice("solver", solver, SOLVERS)
     check_choice("sweep", sweep, SWEEPS)
-    per_dof = BYTES_PER_DOF * (2.0 if order == 2 else 1.0) + (memory_bytes_per_dof() if sweep == "reduced" else 0.0)
+    check_choice("absorbing", absorbing, ABSORBING_KINDS)
+    per_dof = (BYTES_PER_DOF * (2.0 if order == 2 else 1.0) * (PML_BYTES_PER_DOF_RATIO if absorbing == "pml" else 1.0)
+               + (memory_bytes_per_dof() if sweep == "reduced" else 0.0))
     base = per_dof * dofs
     direct = base + pardiso_bytes(dofs, precision=precision, order=order)
     iterative = base + AMG_BYTES_PER_DOF * (2.0 if order == 2 else 1.0) * dofs

@@ -186,8 +186,10 @@ def band_memory(job: BandJob, mesh, limit_bytes: float) -> tuple[str, int, float
     where Gmsh's tetrahedra have about 6.4, `fem.memory.P2_NODES_PER_VERTEX`)."""
     dofs = (dofs_from_nodes(mesh.skfem.nvertices, order=1) if job.order == 1
             else 3 * (mesh.skfem.nvertices + mesh.skfem.nedges))
+    from .model import absorbing_kind
+
     solver, required = solve_memory_bytes(dofs, solver=job.solver, precision=job.precision, order=job.order,
-                                          limit_bytes=limit_bytes, sweep=job.sweep)
+                                          limit_bytes=limit_bytes, sweep=job.sweep, absorbing=absorbing_kind(mesh))
     return solver, dofs, required
 
 

@@ -279,7 +279,8 @@ def _estimate(domain, settings, fem_settings, f_max_hz: float, band_min_hz: floa
     nodes = estimate_tunnel_mesh(domain, f_max_hz, settings=settings, band_min_hz=band_min_hz)["nodes"]
     dofs = dofs_from_nodes(nodes, order=settings.element_order)
     solver, memory = solve_memory_bytes(dofs, solver=fem_settings.solver, precision=fem_settings.precision,
-                                        order=settings.element_order, limit_bytes=limit, sweep=fem_settings.sweep)
+                                        order=settings.element_order, limit_bytes=limit, sweep=fem_settings.sweep,
+                                        absorbing=domain.extent.absorbing)
     return BandEstimate(f_max_hz, nodes, dofs, solver, memory)
 
 

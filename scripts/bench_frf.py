@@ -253,7 +253,7 @@ def plan_3d_bands(site: dict, memory_limit_bytes: float) -> list[dict]:
         dofs = dofs_from_nodes(nodes, order=mesh_settings.element_order)
         solver, memory = solve_memory_bytes(dofs, solver=fem.solver, precision=fem.precision,
                                             order=mesh_settings.element_order, limit_bytes=memory_limit_bytes,
-                                            sweep=fem.sweep)
+                                            sweep=fem.sweep, absorbing=domain.extent.absorbing)
         plan.append({**band, "estimated_nodes": int(nodes), "estimated_dofs": int(dofs), "solver": solver,
                      "estimated_memory_gb": memory / 1e9, "fits": bool(memory <= memory_limit_bytes)})
     return plan

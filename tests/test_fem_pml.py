@@ -234,3 +234,33 @@ def test_absorbing_reflection_script_solves_both_kinds_on_the_same_mesh(tmp_path
     with pytest.raises(SystemExit):
         script.main(["--out", str(tmp_path), "--bands", "40:20"])
 
+
+def test_memory_estimate_reads_the_absorbing_kind():
+    from types import SimpleNamespace
+
+    import mesh as mesh_pkg
+    from fem import memory
+    from fem.parallel import band_memory
+    from mesh.params import FullSpaceDomain, Material, MeshSettings
+
+    graded = memory.solve_memory_bytes(100_000, solver="pardiso", order=2, sweep="reduced")[1]
+    pml = memory.solve_memory_bytes(100_000, solver="pardiso", order=2, sweep="reduced", absorbing="pml")[1]
+    assert pml > graded
+    # the factor is complex with either kind: what the solver adds does not change with it
+    factor = {kind: memory.solve_memory_bytes(100_000, solver="pardiso", order=2, absorbing=kind)[1]
+              - memory.solve_memory_bytes(100_000, solver="amg", order=2, absorbing=kind)[1] for kind in ("graded", "pml")}
+    assert factor["pml"] == pytest.approx(factor["graded"]) and factor["graded"] > 0
+    with pytest.raises(ValueError, match=re.escape("absorbing must be one of 'graded' | 'pml', got 'sponge'")):
+        memory.solve_memory_bytes(100_000, absorbing="sponge")
+
+    # a band's estimate (fem.parallel: the band's Dask resource and its guard) reads the mesh's kind
+    material = Material.from_shear_wave_speed("soil", shear_wave_speed_m_s=400.0, poisson_ratio=0.3,
+                                              density_kg_m3=2000.0, damping_ratio=0.03)
+    tm = mesh_pkg.build_full_space(FullSpaceDomain(material=material, study_radius_m=2.0, absorbing="pml"), 40.0,
+                                   settings=MeshSettings(elements_per_wavelength=8.0, element_order=1),
+                                   band_min_hz=20.0, cache_dir=None)
+    as_graded = dataclasses.replace(tm, layout=dataclasses.replace(tm.layout, absorbing="graded"))
+    job = SimpleNamespace(order=1, solver="pardiso", precision="double", sweep="per_frequency")
+    _, dofs, estimate_pml = band_memory(job, tm, 1e12)
+    _, _, estimate_graded = band_memory(job, as_graded, 1e12)
+    assert estimate_pml > estimate_graded and dofs > 0
