@@ -57,10 +57,16 @@ DEFAULT_CACHE_DIR = Path("results") / "cache" / "frf"
 
 def request_key(site: dict) -> str:
     """Content hash of everything in a site file that changes the FEM FRFs."""
+    from mesh.params import PML_DESIGN_FREQUENCY
+
     rail = site.get("rail", {})
+    model = dict(site.get("model", {}))
+    if model.get("absorbing") == "pml":  # its default design moved from "lowest" to "centre": key it explicitly
+        model.setdefault("pml_design_frequency", PML_DESIGN_FREQUENCY)
     content = {
         "version": MODEL_VERSION,
-        **{name: site.get(name, {}) for name in ("tunnel", "soil", "model", "mesh", "fem")},
+        **{name: site.get(name, {}) for name in ("tunnel", "soil", "mesh", "fem")},
+        "model": model,
         "receivers": list(expand_receivers(site)),
         "footprint": {k: rail.get(k) for k in ("pad_footprint_length_m", "pad_footprint_width_m")},
     }
