@@ -31,7 +31,7 @@ import math
 import os
 
 from ._validation import check_choice, check_positive
-from .solvers import SOLVERS, available_memory_bytes
+from .fem3d.solvers import SOLVERS, available_memory_bytes
 
 __all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "InsufficientMemoryError", "memory_limit_bytes",
            "dofs_from_nodes", "pardiso_bytes", "solve_memory_bytes", "check_memory", "band_fix_advice"]
@@ -84,7 +84,7 @@ def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "d
     SuperLU is given PARDISO's estimate (its fill with a minimum-degree ordering is no smaller).
     ``sweep = "reduced"`` adds the reduced basis (`fem.reduced.memory_bytes_per_dof`).
     """
-    from .reduced import SWEEPS, memory_bytes_per_dof
+    from .fem3d.reduced import SWEEPS, memory_bytes_per_dof
 
     check_choice("solver", solver, SOLVERS)
     check_choice("sweep", sweep, SWEEPS)

@@ -21,8 +21,8 @@ import numpy as np
 
 from ._validation import check_choice, check_positive, check_range
 from .damping import DAMPING_KINDS, DampingModel
-from .reduced import SWEEPS
-from .solvers import SOLVERS
+from .fem3d.reduced import SWEEPS
+from .fem3d.solvers import SOLVERS
 
 __all__ = ["FemSettings"]
 

@@ -28,10 +28,10 @@ from pathlib import Path
 
 from coupling.site import expand_receivers
 
+from .fem3d.sweep import DEFAULT_CACHE_DIR
+from .fem3d.sweep import compute_soil_frf as compute_3d
+from .fem3d.sweep import request_key as request_key_3d
 from .settings import FemSettings
-from .sweep import DEFAULT_CACHE_DIR
-from .sweep import compute_soil_frf as compute_3d
-from .sweep import request_key as request_key_3d
 
 __all__ = ["MODELS", "soil_model", "request_key", "cached_soil_frf", "compute_site_soil_frf", "read_cache_entry",
            "claimed"]

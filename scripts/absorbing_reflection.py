@@ -31,10 +31,10 @@ import numpy as np
 import mesh as mesh_pkg
 from coupling.greens import FullSpace, stokes_green
 from fem.damping import DampingModel
-from fem.frf import point_operator
-from fem.loads import point_load
-from fem.model import HarmonicModel
-from fem.validation import comparison_points
+from fem.fem3d.frf import point_operator
+from fem.fem3d.loads import point_load
+from fem.fem3d.model import HarmonicModel
+from fem.fem3d.validation import comparison_points
 from mesh.build import plan_full_space
 from mesh.params import FullSpaceDomain, Material, MeshSettings
 

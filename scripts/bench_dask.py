@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     from coupling.coupled import SoilRangeWarning
     from coupling.distributed import dask_client
     from fem.site_check import check_site
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     site = bench_site(load_site_or_exit(args.site, "bench_dask.py"), reduced=args.reduced, f_max_hz=args.f_max_hz,
                       step_hz=args.frequency_step_hz)

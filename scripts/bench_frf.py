@@ -106,7 +106,7 @@ def _usage() -> tuple[float, float]:
 # ------------------------------------------------------------------------------ part 1 workers
 
 def worker_default(site: dict, out: Path, f_max: float) -> dict:
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     t0 = time.perf_counter()
     frf = compute_soil_frf(_limited_site(site, f_max), cache_dir=None)
@@ -120,9 +120,9 @@ def worker_obvious(site: dict, out: Path, f_max: float, sample: int, memory_gb: 
     import scipy.sparse.linalg as spla
 
     import mesh as mesh_pkg
-    from fem.frf import invert_operator
-    from fem.loads import footprint_load
-    from fem.model import HarmonicModel
+    from fem.fem3d.frf import invert_operator
+    from fem.fem3d.loads import footprint_load
+    from fem.fem3d.model import HarmonicModel
     from fem.settings import FemSettings
 
     limit = int(memory_gb * 2**30)
@@ -203,7 +203,7 @@ def worker_fem3d_band(site: dict, band_hz: float, memory_limit_bytes: float) -> 
     """One band of the 3D sweep (``[fem] bands_hz`` edge ``band_hz``), meshed afresh, serial."""
     from fem.memory import InsufficientMemoryError
     from fem.settings import FemSettings
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     site = with_model(site, "fem3d")
     frequencies = dict(FemSettings.from_site(site).bands())[band_hz]

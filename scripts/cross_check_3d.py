@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     name = site.get("name", args.site.stem)
     frf25 = _soil_frf_25d(site, args.frf_25d or REPO / "results" / name / "soil_frf.nc")
 
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     t0 = time.perf_counter()
     frf3 = compute_soil_frf(site3, frequencies_hz=args.frequencies_hz)

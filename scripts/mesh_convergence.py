@@ -244,9 +244,9 @@ def main(argv=None) -> int:
 def _study_3d(args, site: dict) -> int:
     """The 3D study (`fem.model.HarmonicModel` on the band mesh of `mesh.build`)."""
     import mesh as mesh_pkg
-    from fem.frf import invert_operator, receiver_operator
-    from fem.loads import footprint_load
-    from fem.model import HarmonicModel
+    from fem.fem3d.frf import invert_operator, receiver_operator
+    from fem.fem3d.loads import footprint_load
+    from fem.fem3d.model import HarmonicModel
     from fem.plots import plot_mesh_convergence
     from fem.settings import FemSettings
 

@@ -66,7 +66,7 @@ def view_3d_hook(site: dict, frequency_hz: float):
     the field for ParaView as ``response_3d.vtu`` beside the picture."""
 
     def hook(result, out_dir):
-        from fem.view import response_displacement, save_response_picture, write_response_file
+        from fem.fem3d.view import response_displacement, save_response_picture, write_response_file
 
         tm, u = response_displacement(site, frequency_hz)
         data = write_response_file(tm, [frequency_hz], u, Path(out_dir) / "response_3d.vtu")
@@ -274,7 +274,7 @@ def _cached_fem_frf(site: dict) -> tuple[Path | None, str]:
     says which FEM (`fem.soil_model`)."""
     try:
         from fem.soil_model import cached_soil_frf, request_key
-        from fem.sweep import DEFAULT_CACHE_DIR
+        from fem.fem3d.sweep import DEFAULT_CACHE_DIR
     except ImportError as error:
         return None, f"the FEM packages cannot be imported ({error})"
     cached = cached_soil_frf(site, cache_dir=REPO / DEFAULT_CACHE_DIR)
@@ -297,7 +297,7 @@ def _cached_fem_frf(site: dict) -> tuple[Path | None, str]:
 
 def _fem_soil(site: dict, *, recompute: bool, progress: bool) -> SoilFRF:
     from fem.soil_model import compute_site_soil_frf
-    from fem.sweep import DEFAULT_CACHE_DIR
+    from fem.fem3d.sweep import DEFAULT_CACHE_DIR
 
     cache = None if recompute else REPO / DEFAULT_CACHE_DIR
     return compute_site_soil_frf(site, cache_dir=cache, progress=progress)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from coupling._console import configure_logging
 
-from fem.validation import StokesCase, run_stokes
+from fem.fem3d.validation import StokesCase, run_stokes
 
 
 def main(argv=None) -> int:

@@ -174,7 +174,7 @@ def tiny_fem_site(*, sweep="reduced", reuse_iterations=0):
 
 @pytest.fixture(scope="module")
 def fem_serial(tmp_path_factory):
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     mesh_cache = tmp_path_factory.mktemp("mesh")
     site = tiny_fem_site()
@@ -189,7 +189,7 @@ def _same_frf(a, b, tolerance=1e-11):
 
 
 def test_fem_sweep_on_dask_equals_serial_and_models_are_built_once_per_worker(client, fem_serial):
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     site, serial, mesh_cache = fem_serial
     distributed = compute_soil_frf(site, cache_dir=None, mesh_cache_dir=mesh_cache, progress=False,
@@ -204,7 +204,7 @@ _KILLED_SWEEP = textwrap.dedent("""
     import sys, json
     sys.path.insert(0, sys.argv[1])
     from test_distributed import tiny_fem_site
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
     site = tiny_fem_site()
     site["fem"]["frequency_step_hz"] = 1.0  # 41 frequencies: long enough to be killed in the middle
     if sys.argv[4] == "dask":
@@ -220,7 +220,7 @@ _KILLED_SWEEP = textwrap.dedent("""
 
 @pytest.mark.parametrize("mode", ["serial", pytest.param("dask", marks=pytest.mark.slow)])  # ~110 s each
 def test_sweep_killed_by_sigkill_resumes_to_the_uninterrupted_result(fem_serial, tmp_path, mode):
-    from fem.sweep import compute_soil_frf, request_key
+    from fem.fem3d.sweep import compute_soil_frf, request_key
 
     site, _, mesh_cache = fem_serial
     site = copy.deepcopy(site)
@@ -258,8 +258,8 @@ def test_a_reduced_chunk_interrupted_after_an_expansion_point_resumes_from_its_k
     """The sweep's wiring of `fem.parallel.BasisCheckpoint` (the bit-for-bit kill -9 test of the
     checkpoint itself is `tests/test_resume_cache.py`): stopped when the second chunk's basis is
     kept, the next run takes that basis instead of factoring again, and gives the serial numbers."""
-    from fem import parallel
-    from fem.sweep import compute_soil_frf, request_key
+    from fem.fem3d import parallel
+    from fem.fem3d.sweep import compute_soil_frf, request_key
 
     site, serial, mesh_cache = fem_serial
     folder = tmp_path / request_key(site)
@@ -287,7 +287,7 @@ def test_a_reduced_chunk_interrupted_after_an_expansion_point_resumes_from_its_k
 def test_killing_a_dask_worker_mid_sweep_changes_nothing(client, fem_serial, tmp_path):
     import threading
 
-    from fem.sweep import compute_soil_frf, request_key
+    from fem.fem3d.sweep import compute_soil_frf, request_key
 
     site, serial, mesh_cache = fem_serial
     folder = tmp_path / request_key(site)
@@ -311,7 +311,7 @@ def test_killing_a_dask_worker_mid_sweep_changes_nothing(client, fem_serial, tmp
 
 def test_fem_memory_guard_refuses_before_assembly(fem_serial, tmp_path):
     from fem.memory import InsufficientMemoryError
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     site, _, mesh_cache = fem_serial
     with pytest.raises(InsufficientMemoryError, match=r"the FEM band <= 60 Hz \(.* nodes, about .* dofs, solver "
@@ -323,7 +323,7 @@ def test_fem_memory_guard_refuses_before_assembly(fem_serial, tmp_path):
 
 
 def test_damaged_fem_checkpoint_and_cached_dataset_are_recomputed(fem_serial, tmp_path, caplog):
-    from fem.sweep import compute_soil_frf, request_key
+    from fem.fem3d.sweep import compute_soil_frf, request_key
 
     site, serial, mesh_cache = fem_serial
     compute_soil_frf(site, cache_dir=tmp_path, mesh_cache_dir=mesh_cache, progress=False, chunk_frequencies=3)
@@ -341,7 +341,7 @@ def test_damaged_fem_checkpoint_and_cached_dataset_are_recomputed(fem_serial, tm
 
 
 def test_with_factorisation_reuse_dask_and_serial_agree_to_the_gmres_tolerance(client, fem_serial):
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     _, _, mesh_cache = fem_serial
     site = tiny_fem_site(sweep="per_frequency", reuse_iterations=30)
@@ -367,7 +367,7 @@ def test_a_band_runs_only_on_the_worker_that_declares_the_memory_it_needs(fem_se
     gives the serial numbers."""
     from distributed import Client
 
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     site, serial, mesh_cache = fem_serial
     with _memory_cluster(1e6, 1e12) as cluster, Client(cluster) as c:
@@ -395,7 +395,7 @@ class _StubClient:
 
 def _tiny_band(fem_serial):
     import mesh as mesh_pkg
-    from fem.parallel import BandJob
+    from fem.fem3d.parallel import BandJob
     from fem.settings import FemSettings
 
     site, _, mesh_cache = fem_serial
@@ -411,7 +411,7 @@ def _tiny_band(fem_serial):
 
 def test_band_resources_state_the_estimate_and_refuse_what_no_worker_holds(fem_serial):
     from fem.memory import InsufficientMemoryError
-    from fem.parallel import band_memory, band_resources
+    from fem.fem3d.parallel import band_memory, band_resources
 
     job, band_mesh = _tiny_band(fem_serial)
     _, dofs, required = band_memory(job, band_mesh, 1e12)

@@ -9,15 +9,15 @@ from skfem.assembly import Dofs
 from skfem.helpers import ddot, div, dot, sym_grad
 from skfem import BilinearForm
 
-from fem.assembly import assemble_operators, dof_components, dof_locations, vector_element
+from fem.fem3d.assembly import assemble_operators, dof_components, dof_locations, vector_element
 from fem.damping import DampingModel, RayleighCoefficients, absorbing_zone_ratio, fit_rayleigh, rayleigh_ratio
-from fem.frf import invert_operator, receiver_operator
-from fem.harmonic import HarmonicProblem, constrained_dofs, rigid_body_modes
-from fem.loads import facet_area, footprint_load, point_load
-from fem.materials import ElasticMaterial, as_elastic_material
+from fem.fem3d.frf import invert_operator, receiver_operator
+from fem.fem3d.harmonic import HarmonicProblem, constrained_dofs, rigid_body_modes
+from fem.fem3d.loads import facet_area, footprint_load, point_load
+from fem.fem3d.materials import ElasticMaterial, as_elastic_material
 from fem.pardiso import PardisoComplexSymmetric, pardiso_available
 from fem.settings import FemSettings
-from fem.solvers import make_solver
+from fem.fem3d.solvers import make_solver
 
 SAND = ElasticMaterial(density_kg_m3=2000.0, shear_wave_speed_m_s=400.0, poisson_ratio=0.3, damping_ratio=0.02)
 needs_mkl = pytest.mark.skipif(not pardiso_available(), reason="MKL PARDISO (the `mkl` wheel) not available")

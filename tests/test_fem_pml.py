@@ -7,12 +7,12 @@ import pytest
 from skfem import BilinearForm, CellBasis, FacetBasis, LinearForm, MeshTet, asm
 from skfem.helpers import dot
 
-from fem.assembly import assemble_operators, dof_components, dof_locations, vector_element
+from fem.fem3d.assembly import assemble_operators, dof_components, dof_locations, vector_element
 from fem.damping import CylindricalPML, DampingModel, pml_stretch_length_m
-from fem.harmonic import HarmonicProblem, constrained_dofs
-from fem.materials import ElasticMaterial
-from fem.model import band_pml, element_properties
-from fem.solvers import make_solver
+from fem.fem3d.harmonic import HarmonicProblem, constrained_dofs
+from fem.fem3d.materials import ElasticMaterial
+from fem.fem3d.model import band_pml, element_properties
+from fem.fem3d.solvers import make_solver
 
 SAND = ElasticMaterial(density_kg_m3=2000.0, shear_wave_speed_m_s=400.0, poisson_ratio=0.3, damping_ratio=0.02)
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from fem.reduced import ReducedSweep
+from fem.fem3d.reduced import ReducedSweep
 from fem.settings import FemSettings
-from fem.solvers import make_solver
+from fem.fem3d.solvers import make_solver
 from test_fem_core import column, column_exact
 
 
@@ -34,7 +34,7 @@ def test_sweep_through_three_resonances_matches_direct_solves_from_few_factorisa
     problem, load, top, area = column_problem
     if damping == "rayleigh":
         from fem.damping import DampingModel
-        from fem.harmonic import HarmonicProblem
+        from fem.fem3d.harmonic import HarmonicProblem
 
         problem = HarmonicProblem(problem.operators, DampingModel(kind="rayleigh"), problem.constrained,
                                   problem.locations, problem.components)
@@ -148,7 +148,7 @@ def test_a_full_basis_still_converges_one_solution_per_point(column_problem):
 
 def test_memory_guard_counts_the_reduced_basis():
     from fem import memory
-    from fem.reduced import memory_bytes_per_dof
+    from fem.fem3d.reduced import memory_bytes_per_dof
 
     plain = memory.solve_memory_bytes(100_000, solver="pardiso")[1]
     reduced = memory.solve_memory_bytes(100_000, solver="pardiso", sweep="reduced")[1]

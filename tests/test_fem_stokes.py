@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fem.validation import StokesCase, comparison_points, run_stokes
+from fem.fem3d.validation import StokesCase, comparison_points, run_stokes
 
 pytest.importorskip("gmsh", reason="the validation mesh needs gmsh")
 

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("gmsh", reason="the tunnel mesh needs gmsh")
 
-from fem.sweep import compute_soil_frf, request_key  # noqa: E402
+from fem.fem3d.sweep import compute_soil_frf, request_key  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,7 +7,7 @@ pytest.importorskip("gmsh", reason="the tunnel mesh needs gmsh")
 
 from test_fem_sweep import tiny_site  # noqa: E402
 
-from fem.view import response_field, save_response_picture  # noqa: E402
+from fem.fem3d.view import response_field, save_response_picture  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +50,7 @@ def test_frequency_outside_the_site_range_is_named(field):
 def test_response_file_for_paraview_holds_amplitude_and_phase(field, tmp_path):
     import meshio
 
-    from fem.view import response_displacement, write_response_file
+    from fem.fem3d.view import response_displacement, write_response_file
 
     site, tm, amplitude = field
     tm2, u = response_displacement(site, [20.0, 30.0], mesh_cache_dir=tmp_path / "mesh")

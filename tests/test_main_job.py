@@ -206,7 +206,7 @@ def test_auto_soil_uses_a_shipped_fem_dataset_only_when_its_hash_matches(tmp_pat
 
     from coupling import stokes_soil_frf
 
-    sweep_module = pytest.importorskip("fem.sweep", reason="the FEM package is not importable")
+    sweep_module = pytest.importorskip("fem.fem3d.sweep", reason="the FEM package is not importable")
     from fem.soil_model import request_key
     site = tomllib.loads((REPO / "sites" / "turin.toml").read_text())
     site["name"] = f"pytest-shipped-{uuid.uuid4().hex[:8]}"

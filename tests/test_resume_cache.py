@@ -180,8 +180,8 @@ _KILLED_COLUMN = textwrap.dedent("""
     import sys, time
     sys.path.insert(0, sys.argv[1])
     from test_resume_cache import COLUMN_FREQUENCY, COLUMN_SWEEP, _column
-    from fem.parallel import BasisCheckpoint
-    from fem.reduced import ReducedSweep
+    from fem.fem3d.parallel import BasisCheckpoint
+    from fem.fem3d.reduced import ReducedSweep
     problem, rhs, solver = _column()
     factor = solver.solve
     def slow(frequency_hz, b):  # a factorisation that takes as long as a big band's, nearly
@@ -194,7 +194,7 @@ _KILLED_COLUMN = textwrap.dedent("""
 
 
 def _column():
-    from fem.solvers import make_solver
+    from fem.fem3d.solvers import make_solver
     from test_fem_core import column
 
     problem, load, *_ = column(1, 40)
@@ -212,8 +212,8 @@ def _same_sweep(a, b):
 
 
 def test_reduced_sweep_killed_by_sigkill_resumes_from_its_last_expansion_point_bit_for_bit(tmp_path, caplog):
-    from fem.parallel import BasisCheckpoint
-    from fem.reduced import ReducedSweep
+    from fem.fem3d.parallel import BasisCheckpoint
+    from fem.fem3d.reduced import ReducedSweep
 
     problem, rhs, solver = _column()
     uninterrupted = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs)
@@ -233,7 +233,7 @@ def test_reduced_sweep_killed_by_sigkill_resumes_from_its_last_expansion_point_b
     assert [p.name for p in kept] == ["point_001.npz", "point_002.npz"]
     stamps = {p.name: p.stat().st_mtime_ns for p in kept}
     problem, rhs, solver = _column()
-    with caplog.at_level(logging.INFO, logger="fem.parallel"):
+    with caplog.at_level(logging.INFO, logger="fem.fem3d.parallel"):
         resumed = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs,
                                                                       checkpoint=BasisCheckpoint(folder))
     assert "resuming from 2 expansion points" in caplog.text
@@ -244,8 +244,8 @@ def test_reduced_sweep_killed_by_sigkill_resumes_from_its_last_expansion_point_b
 
 
 def test_a_damaged_or_foreign_basis_checkpoint_is_not_used(tmp_path, caplog):
-    from fem.parallel import BasisCheckpoint
-    from fem.reduced import ReducedSweep
+    from fem.fem3d.parallel import BasisCheckpoint
+    from fem.fem3d.reduced import ReducedSweep
 
     problem, rhs, solver = _column()
     folder = tmp_path / "chunk"
@@ -256,7 +256,7 @@ def test_a_damaged_or_foreign_basis_checkpoint_is_not_used(tmp_path, caplog):
     data[len(data) // 2] ^= 0xFF
     second.write_bytes(bytes(data))
     problem, rhs, solver = _column()
-    with caplog.at_level(logging.INFO, logger="fem.parallel"):
+    with caplog.at_level(logging.INFO, logger="fem.fem3d.parallel"):
         again = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, rhs,
                                                                     checkpoint=BasisCheckpoint(folder))
     assert "point_002.npz is damaged" in caplog.text and "resuming from 1 expansion points" in caplog.text
@@ -265,7 +265,7 @@ def test_a_damaged_or_foreign_basis_checkpoint_is_not_used(tmp_path, caplog):
     # another load (another problem): its checkpoint is reported and every point solved again
     caplog.clear()
     problem, rhs, solver = _column()
-    with caplog.at_level(logging.WARNING, logger="fem.parallel"):
+    with caplog.at_level(logging.WARNING, logger="fem.fem3d.parallel"):
         other = ReducedSweep(problem, solver, **COLUMN_SWEEP).sweep(COLUMN_FREQUENCY, 2.0 * rhs,
                                                                     checkpoint=BasisCheckpoint(folder))
     assert "saved for another problem" in caplog.text and other.restored_points == 0

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..settings import FemSettings
 from .loads import footprint_load
 from .model import HarmonicModel
-from .settings import FemSettings
 
 __all__ = ["response_displacement", "response_field", "save_response_picture",
            "write_response_file"]

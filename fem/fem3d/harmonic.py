@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ._validation import check_positive
+from .._validation import check_positive
+from ..damping import DampingModel
 from .assembly import Operators
-from .damping import DampingModel
 
 __all__ = ["HarmonicProblem", "constrained_dofs", "rigid_body_modes"]
 

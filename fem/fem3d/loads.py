@@ -19,7 +19,7 @@ import numpy as np
 from skfem import FacetBasis, LinearForm, MeshTet
 from skfem.assembly import Dofs
 
-from ._validation import check_positive, check_range
+from .._validation import check_positive, check_range
 
 __all__ = ["facet_area", "footprint_load", "point_load"]
 

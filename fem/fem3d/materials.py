@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ._validation import check_positive, check_range
+from .._validation import check_positive, check_range
 
 __all__ = ["ElasticMaterial", "as_elastic_material"]
 

@@ -63,9 +63,9 @@ import scipy.sparse as sp
 
 from mesh.atomic import array_digest, atomic_path
 
-from .damping import DampingModel
-from .memory import InsufficientMemoryError, band_fix_advice, check_memory, dofs_from_nodes, solve_memory_bytes
-from .memory import memory_limit_bytes as default_memory_limit
+from ..damping import DampingModel
+from ..memory import InsufficientMemoryError, band_fix_advice, check_memory, dofs_from_nodes, solve_memory_bytes
+from ..memory import memory_limit_bytes as default_memory_limit
 from .reduced import CHUNK_FREQUENCIES, DEFAULT_TOLERANCE, SWEEPS, ReducedSweep
 
 __all__ = ["BandJob", "DEFAULT_CHUNK_FREQUENCIES", "MEMORY_RESOURCE", "plan_chunks", "band_memory", "band_resources",

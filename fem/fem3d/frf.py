@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 from skfem import FacetBasis, MeshTet
 from skfem.assembly import Dofs
 
-from ._validation import check_positive
+from .._validation import check_positive
 
 __all__ = ["invert_operator", "point_operator", "receiver_operator"]
 

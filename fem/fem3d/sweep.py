@@ -41,10 +41,10 @@ from tqdm.auto import tqdm
 
 from coupling.site import expand_receivers
 
+from ..settings import FemSettings
 from .materials import as_elastic_material
 from .parallel import (DEFAULT_CHUNK_FREQUENCIES, BandJob, discard_basis_checkpoint, load_frequency, plan_chunks,
                        run_chunks, save_frequency)
-from .settings import FemSettings
 
 __all__ = ["MODEL_VERSION", "compute_soil_frf", "request_key"]
 
@@ -123,7 +123,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
     distance = np.arange(0.0, domain.extent.study_length_m + 1e-9, settings.distance_step_m)
     folder = None if cache_dir is None else Path(cache_dir) / key
     if folder is not None:
-        from .soil_model import read_cache_entry
+        from ..soil_model import read_cache_entry
 
         final = folder / "frf.nc"
         if final.exists():

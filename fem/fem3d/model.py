@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..damping import ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_stretch_length_m
 from .assembly import Operators, assemble_operators, dof_components, dof_locations, vector_element
-from .damping import ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_stretch_length_m
 from .harmonic import HarmonicProblem, constrained_dofs
 from .materials import as_elastic_material
 from .solvers import make_solver

@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._threads import limited_threads
-from ._validation import check_positive
+from .._threads import limited_threads
+from .._validation import check_positive
 
 __all__ = ["ReducedSweep", "SweepResult", "SWEEPS", "CHUNK_FREQUENCIES", "DEFAULT_TOLERANCE",
            "DEFAULT_VECTORS_PER_POINT", "DEFAULT_MAX_VECTORS", "memory_bytes_per_dof"]

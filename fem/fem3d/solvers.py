@@ -28,9 +28,9 @@ import time
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from ._validation import check_choice
+from .._validation import check_choice
+from ..pardiso import PardisoComplexSymmetric, pardiso_available
 from .harmonic import HarmonicProblem
-from .pardiso import PardisoComplexSymmetric, pardiso_available
 
 __all__ = ["AmgSolver", "PardisoSolver", "SolverError", "SuperLUSolver", "make_solver", "SOLVERS"]
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
-from .damping import DampingModel
+from ..damping import DampingModel
 from .frf import point_operator
 from .loads import point_load
 from .model import HarmonicModel
