@@ -1,7 +1,7 @@
 """Dask distributed clients for parameter studies and frequency sweeps.
 
 The heavy loops of metrovib -- the values of a parameter study (`coupling.sweep.run_sweep`), the
-frequencies of the FEM sweep (`fem.sweep`) -- are independent tasks. They run on Dask
+frequencies of the FEM sweep (`fem.fem3d.sweep`) -- are independent tasks. They run on Dask
 distributed (`docs/distributed.md`): by default a ``LocalCluster`` sized to this machine, one
 single-threaded worker process per core (the linear algebra inside a task then uses one core,
 which is what two tasks side by side need; Dask's nanny sets ``OMP_NUM_THREADS=1`` and
@@ -11,7 +11,7 @@ The libraries take a ``client`` argument and never start a cluster themselves; s
 `dask_client`.
 
 Each local worker declares its memory limit as the Dask resource ``MEMORY`` (bytes), by which the
-3D FEM bands are routed (`fem.parallel`); on a cluster of your own, start each worker with
+3D FEM bands are routed (`fem.fem3d.parallel`); on a cluster of your own, start each worker with
 ``--resources MEMORY=<bytes>`` to the same effect.
 """
 
@@ -54,7 +54,7 @@ def dask_client(scheduler: str | os.PathLike | None = None, *, workers: int | No
     memory_limit : str or float, default: "auto"
         Memory limit per local worker (Dask's ``"auto"``: the machine's memory divided among
         the workers); a worker above 95 % of it is restarted by its nanny. Each local worker also
-        declares it as the resource ``MEMORY`` (bytes; `fem.parallel.MEMORY_RESOURCE`).
+        declares it as the resource ``MEMORY`` (bytes; `fem.fem3d.parallel.MEMORY_RESOURCE`).
 
     Yields
     ------

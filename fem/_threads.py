@@ -5,7 +5,7 @@ matrix-vector sized; threaded BLAS gains nothing there and, on a busy machine, l
 (measured on the shared 2-core machine: a 40 x 8000 complex matrix-vector product took 35 ms with
 two OpenBLAS threads and 0.65 ms with one). Worse, idle OpenBLAS threads spin for a while after
 each call and take the cores from the MKL threads of the PARDISO solves that follow: in the 3D
-reduced sweep (`fem.reduced`) limiting OpenBLAS alone to one thread took the Turin 60 Hz P1
+reduced sweep (`fem.fem3d.reduced`) limiting OpenBLAS alone to one thread took the Turin 60 Hz P1
 sweep's factorisations and solves from 12.2 s to 8.0 s. Parallelism comes instead from MKL inside
 PARDISO, and from Dask worker processes.
 

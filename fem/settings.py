@@ -7,7 +7,7 @@ the cross-section model of `fem.fem25d`; `fem.soil_model`), ``damping`` ("raylei
 and, with defaults, ``absorbing_damping_ratio``, ``absorbing_profile_power``,
 ``distance_step_m`` (spacing of the FRF distance grid), ``precision`` ("double" | "single",
 for PARDISO), ``sweep`` ("reduced": a few factorisations and a reduced basis for all the
-frequencies of a chunk, `fem.reduced`; "per_frequency": one solve per frequency),
+frequencies of a chunk, `fem.fem3d.reduced`; "per_frequency": one solve per frequency),
 ``reduced_tolerance`` (the reduced sweep's largest relative residual), ``reuse_iterations``
 (per-frequency sweep only: PARDISO factorisation reused across frequencies while GMRES
 converges within this many iterations; 0 = factor at every frequency).
@@ -52,7 +52,7 @@ class FemSettings:
         PARDISO factorisation precision.
     sweep : {"reduced", "per_frequency"}, default: "reduced"
         How a chunk of frequencies is solved: "reduced", from a few factorisations by the
-        multi-point Krylov reduced basis of `fem.reduced` (FRFs within 1e-6 of direct solves,
+        multi-point Krylov reduced basis of `fem.fem3d.reduced` (FRFs within 1e-6 of direct solves,
         about 6x faster on the Turin 60 Hz band); "per_frequency", one solve per frequency.
     reduced_tolerance : float, default: 1e-6
         Reduced sweep: the largest relative residual ``|A u - f| / |f|`` accepted at any frequency.

@@ -11,7 +11,7 @@ section does not hide those of the others -- and adds what no single section can
   thermodynamic range (-1, 0.5), but no soil or concrete has a negative ratio, and one in a
   site file is a typing error;
 * receivers outside the model: inside the tunnel bore (``r < inner_radius_m`` by more than the
-  1 mm location tolerance of `fem.frf`) or beyond the study area (``r > R_o + study_radial_m``,
+  1 mm location tolerance of `fem.fem3d.frf`) or beyond the study area (``r > R_o + study_radial_m``,
   in the absorbing zone, whose response is damped on purpose);
 * the train beyond the pad window (an error, as in `coupling.coupled.check_pad_window`);
 * a pad window longer than the soil FRF distances (``[model] study_length_m`` for the FEM, the

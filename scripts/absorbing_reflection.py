@@ -11,7 +11,7 @@ on each mesh both kinds are solved: the same mesh, the same dofs, the same cost.
 
 Printed and written to ``OUT/absorbing_reflection.csv``, per band, thickness, kind and frequency:
 the largest and RMS relative error, the reflection bound (the largest error anywhere over the
-incident amplitude at the edge of the study area, `fem.validation`), the free dofs and the wall
+incident amplitude at the edge of the study area, `fem.fem3d.validation`), the free dofs and the wall
 time of the model (assembly, analysis, two solves).
 
     python scripts/absorbing_reflection.py --out results/absorbing_reflection

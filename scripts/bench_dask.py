@@ -2,7 +2,7 @@
 """Benchmark the FEM frequency sweep on Dask: the 1-60 Hz Turin band with 1 and 2 workers.
 
 For each worker count a fresh local cluster (single-threaded workers) runs the same sweep
-(`fem.sweep.compute_soil_frf` with a client, no FRF cache, the mesh from the mesh cache, built
+(`fem.fem3d.sweep.compute_soil_frf` with a client, no FRF cache, the mesh from the mesh cache, built
 beforehand and not timed). Reported per run: wall time, speed-up against 1 worker, efficiency
 (speed-up / workers), and where the time went from the tasks themselves: building the band's
 model on each worker (assembly, constraints, solver analysis: paid once per worker, so it does not
@@ -53,7 +53,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--frequency-step-hz", type=float, default=1.0, help="frequency step, Hz (default 1)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts (default 1 2)")
     parser.add_argument("--chunk-frequencies", type=int, default=None,
-                        help="frequencies per task (default: fem.parallel.DEFAULT_CHUNK_FREQUENCIES of the site's [fem] sweep)")
+                        help="frequencies per task (default: fem.fem3d.parallel.DEFAULT_CHUNK_FREQUENCIES of the site's [fem] sweep)")
     parser.add_argument("--mesh-cache-dir", type=Path, default=REPO / "results" / "cache" / "mesh",
                         help="mesh cache (default results/cache/mesh)")
     parser.add_argument("--out", type=Path, default=REPO / "results" / "bench_dask.csv", help="CSV written")

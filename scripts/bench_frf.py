@@ -10,7 +10,7 @@ to ``"fem3d"`` whatever the site file says):
   frequencies spread over the range and its time **scaled by the number of frequencies** (said in
   the output). It runs under an address-space limit (``--obvious-memory-gb``) so that a fill-in
   explosion fails cleanly instead of swamping a shared machine; a failure is reported as such.
-* **default**: ``fem.sweep.compute_soil_frf`` with the site's settings (bands, element order,
+* **default**: ``fem.fem3d.sweep.compute_soil_frf`` with the site's settings (bands, element order,
   solver "auto" = PARDISO with the analysis once per mesh and factorisations reused across
   frequencies), every frequency.
 
@@ -26,7 +26,7 @@ Part 2 (``--full``), the site's full frequency grid (Turin: 1-300 Hz at 1 Hz) by
   wavenumber grid and PML used before issue 12 (``Fem25dSettings.fixed_sampling``; skip with
   ``--skip-fixed-sampling``), and the ratio error-controlled / fixed of wall time, CPU time and
   factorisations, from the same run.
-* **3D** (``fem.sweep.compute_soil_frf``, serial in its process, every band meshed afresh): for
+* **3D** (``fem.fem3d.sweep.compute_soil_frf``, serial in its process, every band meshed afresh): for
   each band of ``[fem] bands_hz`` the nodes, dofs and peak memory are first estimated from its
   size rule (`mesh.estimate`, `fem.memory`); a band over ``--memory-limit-gb`` is **not run**
   (the memory guard would refuse it), the others run one process each (``--timeout-3d-s``

@@ -242,7 +242,7 @@ def main(argv=None) -> int:
 
 
 def _study_3d(args, site: dict) -> int:
-    """The 3D study (`fem.model.HarmonicModel` on the band mesh of `mesh.build`)."""
+    """The 3D study (`fem.fem3d.model.HarmonicModel` on the band mesh of `mesh.build`)."""
     import mesh as mesh_pkg
     from fem.fem3d.frf import invert_operator, receiver_operator
     from fem.fem3d.loads import footprint_load

@@ -62,7 +62,7 @@ FIGURE_HOOKS: list = []
 
 def view_3d_hook(site: dict, frequency_hz: float):
     """A figure hook drawing the site's 3D mesh coloured by the response to a unit pad load at
-    ``frequency_hz`` (`fem.view`: one 3D solve, minutes for the Turin 60 Hz band), and writing
+    ``frequency_hz`` (`fem.fem3d.view`: one 3D solve, minutes for the Turin 60 Hz band), and writing
     the field for ParaView as ``response_3d.vtu`` beside the picture."""
 
     def hook(result, out_dir):

@@ -160,7 +160,7 @@ def tiny_fem_site(*, sweep="reduced", reuse_iterations=0):
 
     The reduced sweep by default (deterministic within a chunk). The per-frequency sweep runs
     without factorisation reuse unless asked: whether PARDISO reuses a factor depends on measured
-    times (`fem.solvers.PardisoSolver`), so with reuse two runs agree to the GMRES tolerance only.
+    times (`fem.fem3d.solvers.PardisoSolver`), so with reuse two runs agree to the GMRES tolerance only.
     """
     site = copy.deepcopy(tomllib.loads((REPO / "sites" / "turin_full_space.toml").read_text()))
     site["tunnel"].update(inner_radius_m=1.0, lining_thickness_m=0.5)
@@ -255,7 +255,7 @@ class _Stop(Exception):
 
 def test_a_reduced_chunk_interrupted_after_an_expansion_point_resumes_from_its_kept_basis(fem_serial, tmp_path,
                                                                                           monkeypatch):
-    """The sweep's wiring of `fem.parallel.BasisCheckpoint` (the bit-for-bit kill -9 test of the
+    """The sweep's wiring of `fem.fem3d.parallel.BasisCheckpoint` (the bit-for-bit kill -9 test of the
     checkpoint itself is `tests/test_resume_cache.py`): stopped when the second chunk's basis is
     kept, the next run takes that basis instead of factoring again, and gives the serial numbers."""
     from fem.fem3d import parallel
@@ -384,7 +384,7 @@ def test_a_band_runs_only_on_the_worker_that_declares_the_memory_it_needs(fem_se
 
 
 class _StubClient:
-    """What `fem.parallel.band_resources` reads of a client: the scheduler's view of its workers."""
+    """What `fem.fem3d.parallel.band_resources` reads of a client: the scheduler's view of its workers."""
 
     def __init__(self, workers):
         self.workers = workers

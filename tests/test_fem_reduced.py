@@ -1,4 +1,4 @@
-"""The reduced frequency sweep (`fem.reduced`) against direct solves and the confined column's closed form."""
+"""The reduced frequency sweep (`fem.fem3d.reduced`) against direct solves and the confined column's closed form."""
 
 import numpy as np
 import pytest

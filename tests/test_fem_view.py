@@ -1,4 +1,4 @@
-"""fem.view: the 3D response field of a site at one frequency, and its off-screen picture."""
+"""fem.fem3d.view: the 3D response field of a site at one frequency, and its off-screen picture."""
 
 import numpy as np
 import pytest

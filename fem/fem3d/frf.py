@@ -1,7 +1,7 @@
 """Observation operators: footprint-averaged invert receptance and receiver receptances.
 
 All FRFs of one frequency come from one load case, the unit vertical force spread over the pad
-footprint at ``z = 0`` (`fem.loads`): by translation invariance of the tunnel along its axis,
+footprint at ``z = 0`` (`fem.fem3d.loads`): by translation invariance of the tunnel along its axis,
 the response at longitudinal distance ``d`` is the pad-to-pad (or pad-to-receiver) FRF for two
 points ``d`` apart. Each FRF is a fixed linear functional of the displacement, so each is a row of
 a sparse observation matrix ``W`` built once per mesh; per frequency the FRFs are ``W @ u``.

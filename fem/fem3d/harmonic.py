@@ -8,7 +8,7 @@ degrees of freedom. Constraints of the quarter model:
 * the outer cylinder and the outer end face are fixed (all components zero), behind the
   absorbing zone.
 
-The reduced matrices keep the shared pattern of `fem.assembly.Operators`, and the upper triangle
+The reduced matrices keep the shared pattern of `fem.fem3d.assembly.Operators`, and the upper triangle
 (for the symmetric factorisation) is a fixed mask of it, so a new frequency costs only a linear
 combination of four ``data`` arrays.
 """

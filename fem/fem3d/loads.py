@@ -9,7 +9,7 @@ uses the area of the meshed facets, so the applied force is exactly the requeste
 where the facets approximate the curved invert.
 
 The load functional ``f . u = integral of t . u over the footprint`` is, up to the factor
-``-F``, the footprint average of ``u_y`` that `fem.frf` reports as the pad receptance: the
+``-F``, the footprint average of ``u_y`` that `fem.fem3d.frf` reports as the pad receptance: the
 driving-point receptance is reciprocal by construction.
 """
 

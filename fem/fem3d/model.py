@@ -1,8 +1,8 @@
 """One mesh made ready to solve: properties, operators, constraints and the frequency solver.
 
 The chain is the scikit-fem one, each step a plain call: element properties from the mesh's
-materials and absorbing-zone depths -> `fem.assembly.assemble_operators` (once) ->
-`fem.harmonic.HarmonicProblem` (constraints) -> `fem.solvers.make_solver` (the symbolic analysis
+materials and absorbing-zone depths -> `fem.fem3d.assembly.assemble_operators` (once) ->
+`fem.fem3d.harmonic.HarmonicProblem` (constraints) -> `fem.fem3d.solvers.make_solver` (the symbolic analysis
 once) -> ``solve(frequency, load)`` per frequency.
 
 The mesh is any object with the attributes of ``mesh.TunnelMesh`` (`docs/interfaces.md`):
@@ -110,7 +110,7 @@ class HarmonicModel:
         solver : {"auto", "pardiso", "amg", "superlu"}, default: "auto"
         precision : {"double", "single"}, default: "double"
         reuse_iterations : int, default: 0
-            PARDISO factorisation reuse across frequencies (`fem.solvers.PardisoSolver`).
+            PARDISO factorisation reuse across frequencies (`fem.fem3d.solvers.PardisoSolver`).
         chunk_memory_bytes : int, default: 256 MiB
         """
         damping = DampingModel() if damping is None else damping

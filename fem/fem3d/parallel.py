@@ -12,7 +12,7 @@ sweep is run:
   for the band's later chunks: they never travel, and are built once per worker, not once per
   frequency;
 * **a fresh start of the solver**: each chunk begins with a new factorisation (the reduced sweep
-  of `fem.reduced`, ``[fem] sweep = "reduced"``, builds its basis from the chunk's frequencies
+  of `fem.fem3d.reduced`, ``[fem] sweep = "reduced"``, builds its basis from the chunk's frequencies
   only; PARDISO's factorisation reuse of the per-frequency sweep, ``[fem] reuse_iterations``,
   works within a chunk), so a chunk gives the same numbers whichever worker solves it and
   whatever ran before it -- serial and distributed runs, and a run resumed after a kill, agree
@@ -76,7 +76,7 @@ logger = logging.getLogger(__name__)
 
 #: Frequencies per chunk, per ``[fem] sweep``. Per frequency: small enough that two workers share a
 #: 60-frequency band evenly and a kill loses little, large enough for factorisation reuse. Reduced:
-#: long chunks (`fem.reduced.CHUNK_FREQUENCIES`).
+#: long chunks (`fem.fem3d.reduced.CHUNK_FREQUENCIES`).
 DEFAULT_CHUNK_FREQUENCIES = {"reduced": CHUNK_FREQUENCIES, "per_frequency": 6}
 
 #: The Dask worker resource, bytes, by which 3D band tasks are routed (see the module docstring).
@@ -96,7 +96,7 @@ class BandJob:
     damping : DampingModel
     solver, precision : str
     reuse_iterations : int
-        Per-frequency sweep only (`fem.solvers.PardisoSolver`).
+        Per-frequency sweep only (`fem.fem3d.solvers.PardisoSolver`).
     distance_m : ndarray
         FRF distances, m.
     footprint_length_m, footprint_width_m : float
@@ -105,7 +105,7 @@ class BandJob:
         Limit of the memory guard; default: the worker's Dask memory limit, else
         `fem.memory.memory_limit_bytes`.
     sweep : {"reduced", "per_frequency"}
-        How a chunk is solved (``[fem] sweep``): `fem.reduced.ReducedSweep`, or one solve per frequency.
+        How a chunk is solved (``[fem] sweep``): `fem.fem3d.reduced.ReducedSweep`, or one solve per frequency.
     reduced_tolerance : float
         The reduced sweep's largest relative residual.
     checkpoint_dir : str or None
@@ -395,14 +395,14 @@ def load_frequency(folder: Path | None, frequency_hz: float) -> tuple[np.ndarray
 
 class BasisCheckpoint:
     """The reduced basis of one chunk, kept after each expansion point so that a killed sweep
-    resumes at its last point (`fem.reduced.ReducedSweep.sweep`, ``checkpoint=``).
+    resumes at its last point (`fem.fem3d.reduced.ReducedSweep.sweep`, ``checkpoint=``).
 
     Point ``k`` is one file, ``point_<k>.npz`` in ``folder``, written atomically: the basis block
     the point added (complex128, ``n x vectors``), the projections ``V^H A_j V`` and the expansion
     frequencies so far, a digest of the load vector (a checkpoint of another problem is not
     taken) and the SHA-256 of all of them. Only the new block is written at each point, so the
     files together hold the basis once: at most ``(160 + frequencies) x n x 16`` bytes per chunk
-    (`fem.reduced.DEFAULT_MAX_VECTORS`), about 1.5 GB for the Turin 60 Hz P2 band, against minutes
+    (`fem.fem3d.reduced.DEFAULT_MAX_VECTORS`), about 1.5 GB for the Turin 60 Hz P2 band, against minutes
     of factorisation per point. The client removes the folder once the chunk's frequencies are
     saved (`discard_basis_checkpoint`). Saved exactly (no compression of precision), the basis
     continues to the numbers of an uninterrupted sweep, bit for bit with a deterministic solver

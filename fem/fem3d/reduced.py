@@ -1,7 +1,7 @@
 """A frequency sweep from a few factorisations: multi-point second-order Krylov reduction.
 
 Within one mesh the operator is a quadratic polynomial in the angular frequency,
-``A(omega) = A0 + omega A1 + omega**2 A2`` (`fem.harmonic.HarmonicProblem.polynomial`), and the
+``A(omega) = A0 + omega A1 + omega**2 A2`` (`fem.fem3d.harmonic.HarmonicProblem.polynomial`), and the
 solutions ``u(omega) = A(omega)^-1 f`` of a band form a smooth curve that a few dozen vectors span
 to high accuracy. Around an expansion point ``omega_0`` the Taylor coefficients of ``u`` obey
 
@@ -49,7 +49,7 @@ logger = logging.getLogger(__name__)
 
 #: How a chunk of frequencies is solved (``[fem] sweep``): this module's sweep, or one solve each.
 SWEEPS = ("reduced", "per_frequency")
-#: Frequencies per chunk of the reduced sweep (`fem.parallel`): its factorisations serve them all,
+#: Frequencies per chunk of the reduced sweep (`fem.fem3d.parallel`): its factorisations serve them all,
 #: so chunks are long (Turin 1-60 Hz, P1: 2 factorisations and 17.5 s as one chunk, 5 and 29 s as
 #: two of 30).
 CHUNK_FREQUENCIES = 60
@@ -128,10 +128,10 @@ class ReducedSweep:
 
     Parameters
     ----------
-    problem : fem.harmonic.HarmonicProblem
+    problem : fem.fem3d.harmonic.HarmonicProblem
     solver : object with ``solve(frequency_hz, rhs)``
-        Repeated solves at one frequency must reuse its factorisation (`fem.solvers.PardisoSolver`
-        with ``reuse_iterations=0``, `fem.solvers.SuperLUSolver`); an iterative solver works too,
+        Repeated solves at one frequency must reuse its factorisation (`fem.fem3d.solvers.PardisoSolver`
+        with ``reuse_iterations=0``, `fem.fem3d.solvers.SuperLUSolver`); an iterative solver works too,
         at the cost of one iterative solve per Krylov vector.
     tolerance : float, default: `DEFAULT_TOLERANCE`
         Largest relative residual accepted at any frequency.
@@ -163,7 +163,7 @@ class ReducedSweep:
         rhs : (n,) ndarray
             Load on the free dofs (one load case).
         checkpoint : optional
-            Keeps the basis after each expansion point (`fem.parallel.BasisCheckpoint`): its
+            Keeps the basis after each expansion point (`fem.fem3d.parallel.BasisCheckpoint`): its
             ``restore(rhs)`` gives back ``(blocks, reduced, expansion_hz)`` saved by an interrupted
             call (or ``None``), its ``store(blocks, reduced, expansion_hz)`` is called after each
             point. The greedy loop continues from the restored state exactly as it would have

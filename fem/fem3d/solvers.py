@@ -173,7 +173,7 @@ class PardisoSolver:
         return out.reshape(rhs.shape)
 
     def restart(self) -> None:
-        """Forget the current factorisation: the next solve factors anew (`fem.parallel`: each chunk
+        """Forget the current factorisation: the next solve factors anew (`fem.fem3d.parallel`: each chunk
         of frequencies starts fresh, whatever ran before it in this process)."""
         self._factored_at = None
         self._history, self._history_rhs = [], None

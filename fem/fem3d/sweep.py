@@ -3,11 +3,11 @@
 The sweep runs band by band (site file ``[fem] bands_hz``): each band gets its own mesh, sized
 for the band's upper edge by the rule ``d <= Vs / (n f_max)``, so the many low frequencies are
 solved on small meshes. Per band: assemble once, analyse the pattern once, then per chunk of
-frequencies a reduced sweep (`fem.reduced`: two or three factorisations and a few dozen solves
+frequencies a reduced sweep (`fem.fem3d.reduced`: two or three factorisations and a few dozen solves
 stand for up to 60 frequencies; ``[fem] sweep = "per_frequency"`` factors and solves at each one); the
-FRFs are rows of a fixed observation matrix (`fem.frf`).
+FRFs are rows of a fixed observation matrix (`fem.fem3d.frf`).
 
-**Chunks and Dask.** A band's frequencies are cut into contiguous chunks (`fem.parallel`), each
+**Chunks and Dask.** A band's frequencies are cut into contiguous chunks (`fem.fem3d.parallel`), each
 one task: in order in this process, or, given a Dask ``client``, on the cluster's workers, the
 band's mesh scattered to each worker once and its model (operators, analysis, load, observation
 rows) built once per worker. Each chunk starts from a fresh factorisation, so the numbers do not
@@ -22,7 +22,7 @@ atomically, with the SHA-256 of its arrays inside); an interrupted sweep -- the 
 one Dask worker -- resumes with the frequencies already done (a chunk missing any of them is solved
 again, so the missing values are those of an uninterrupted run), and an identical request is
 a hit on ``frf.nc``. Inside a reduced chunk the basis is kept after each expansion point
-(``chunks/<chunk>/point_<k>.npz``, `fem.parallel.BasisCheckpoint`), so a chunk solved again goes on
+(``chunks/<chunk>/point_<k>.npz``, `fem.fem3d.parallel.BasisCheckpoint`), so a chunk solved again goes on
 from its last point: a kill loses one expansion point per chunk in flight, not the chunk. The
 chunk's basis is removed once its frequencies are written, ``chunks/`` once ``frf.nc`` is. A damaged
 checkpoint or ``frf.nc`` is reported, deleted and recomputed.
@@ -89,8 +89,8 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
         Solve the chunks as Dask tasks on this client's cluster (`coupling.distributed.dask_client`);
         default: in this process.
     chunk_frequencies : int, optional
-        Frequencies per chunk at most (`fem.parallel.plan_chunks`); default 60 for ``[fem] sweep =
-        "reduced"``, 6 for "per_frequency" (`fem.parallel.DEFAULT_CHUNK_FREQUENCIES`). Part of what
+        Frequencies per chunk at most (`fem.fem3d.parallel.plan_chunks`); default 60 for ``[fem] sweep =
+        "reduced"``, 6 for "per_frequency" (`fem.fem3d.parallel.DEFAULT_CHUNK_FREQUENCIES`). Part of what
         the numbers depend on (to round-off of the reduced sweep's tolerance), so keep it when
         resuming.
     memory_limit_bytes : float, optional

@@ -62,7 +62,7 @@ def response_displacement(site: dict, frequencies_hz, *,
             raise ValueError(f"frequency_hz must lie in the site's [fem] range [{settings.frequency_min_hz:g}, "
                              f"{settings.frequency_max_hz:g}] Hz, got {f:g}")
     # The mesh of the sweep's band that holds the frequencies (same f_max and lowest frequency,
-    # so the same mesh-cache entry as `fem.sweep`).
+    # so the same mesh-cache entry as `fem.fem3d.sweep`).
     bands = [(e, m) for e, m in settings.bands()]
     chosen = {next(i for i, (e, _) in enumerate(bands) if f <= e + 1e-9) for f in frequencies}
     if len(chosen) != 1:
