@@ -41,7 +41,7 @@ import os
 from mesh.params import ABSORBING_KINDS
 
 from ._validation import check_choice, check_positive
-from .solvers import SOLVERS, available_memory_bytes
+from .fem3d.solvers import SOLVERS, available_memory_bytes
 
 __all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "PML_BYTES_PER_DOF_RATIO", "InsufficientMemoryError", "memory_limit_bytes",
            "dofs_from_nodes", "pardiso_bytes", "solve_memory_bytes", "check_memory", "band_fix_advice"]
@@ -99,7 +99,7 @@ def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "d
     ``absorbing = "pml"`` (``[model] absorbing``) scales the part outside the factor by
     `PML_BYTES_PER_DOF_RATIO` (complex operators).
     """
-    from .reduced import SWEEPS, memory_bytes_per_dof
+    from .fem3d.reduced import SWEEPS, memory_bytes_per_dof
 
     check_choice("solver", solver, SOLVERS)
     check_choice("sweep", sweep, SWEEPS)

@@ -13,7 +13,7 @@ same dofs, the same cost.
 
 Printed and written to ``OUT/absorbing_reflection.csv``, per band, thickness, kind, design and frequency:
 the largest and RMS relative error, the reflection bound (the largest error anywhere over the
-incident amplitude at the edge of the study area, `fem.validation`), the free dofs and the wall
+incident amplitude at the edge of the study area, `fem.fem3d.validation`), the free dofs and the wall
 time of the model (assembly, analysis, two solves).
 
     python scripts/absorbing_reflection.py --out results/absorbing_reflection
@@ -33,10 +33,10 @@ import numpy as np
 import mesh as mesh_pkg
 from coupling.greens import FullSpace, stokes_green
 from fem.damping import DampingModel, pml_design_frequency_hz
-from fem.frf import point_operator
-from fem.loads import point_load
-from fem.model import HarmonicModel, band_pml
-from fem.validation import comparison_points
+from fem.fem3d.frf import point_operator
+from fem.fem3d.loads import point_load
+from fem.fem3d.model import HarmonicModel, band_pml
+from fem.fem3d.validation import comparison_points
 from mesh.build import plan_full_space
 from mesh.params import ABSORBING_KINDS, PML_DESIGN_FREQUENCIES, FullSpaceDomain, Material, MeshSettings
 

@@ -10,7 +10,7 @@ to ``"fem3d"`` whatever the site file says):
   frequencies spread over the range and its time **scaled by the number of frequencies** (said in
   the output). It runs under an address-space limit (``--obvious-memory-gb``) so that a fill-in
   explosion fails cleanly instead of swamping a shared machine; a failure is reported as such.
-* **default**: ``fem.sweep.compute_soil_frf`` with the site's settings (bands, element order,
+* **default**: ``fem.fem3d.sweep.compute_soil_frf`` with the site's settings (bands, element order,
   solver "auto" = PARDISO with the analysis once per mesh and factorisations reused across
   frequencies), every frequency.
 
@@ -26,7 +26,7 @@ Part 2 (``--full``), the site's full frequency grid (Turin: 1-300 Hz at 1 Hz) by
   wavenumber grid and PML used before issue 12 (``Fem25dSettings.fixed_sampling``; skip with
   ``--skip-fixed-sampling``), and the ratio error-controlled / fixed of wall time, CPU time and
   factorisations, from the same run.
-* **3D** (``fem.sweep.compute_soil_frf``, serial in its process, every band meshed afresh): for
+* **3D** (``fem.fem3d.sweep.compute_soil_frf``, serial in its process, every band meshed afresh): for
   each band of ``[fem] bands_hz`` the nodes, dofs and peak memory are first estimated from its
   size rule (`mesh.estimate`, `fem.memory`); a band over ``--memory-limit-gb`` is **not run**
   (the memory guard would refuse it), the others run one process each (``--timeout-3d-s``
@@ -106,7 +106,7 @@ def _usage() -> tuple[float, float]:
 # ------------------------------------------------------------------------------ part 1 workers
 
 def worker_default(site: dict, out: Path, f_max: float) -> dict:
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     t0 = time.perf_counter()
     frf = compute_soil_frf(_limited_site(site, f_max), cache_dir=None)
@@ -120,9 +120,9 @@ def worker_obvious(site: dict, out: Path, f_max: float, sample: int, memory_gb: 
     import scipy.sparse.linalg as spla
 
     import mesh as mesh_pkg
-    from fem.frf import invert_operator
-    from fem.loads import footprint_load
-    from fem.model import HarmonicModel
+    from fem.fem3d.frf import invert_operator
+    from fem.fem3d.loads import footprint_load
+    from fem.fem3d.model import HarmonicModel
     from fem.settings import FemSettings
 
     limit = int(memory_gb * 2**30)
@@ -203,7 +203,7 @@ def worker_fem3d_band(site: dict, band_hz: float, memory_limit_bytes: float) -> 
     """One band of the 3D sweep (``[fem] bands_hz`` edge ``band_hz``), meshed afresh, serial."""
     from fem.memory import InsufficientMemoryError
     from fem.settings import FemSettings
-    from fem.sweep import compute_soil_frf
+    from fem.fem3d.sweep import compute_soil_frf
 
     site = with_model(site, "fem3d")
     frequencies = dict(FemSettings.from_site(site).bands())[band_hz]

@@ -9,7 +9,7 @@ uses the area of the meshed facets, so the applied force is exactly the requeste
 where the facets approximate the curved invert.
 
 The load functional ``f . u = integral of t . u over the footprint`` is, up to the factor
-``-F``, the footprint average of ``u_y`` that `fem.frf` reports as the pad receptance: the
+``-F``, the footprint average of ``u_y`` that `fem.fem3d.frf` reports as the pad receptance: the
 driving-point receptance is reciprocal by construction.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 from skfem import FacetBasis, LinearForm, MeshTet
 from skfem.assembly import Dofs
 
-from ._validation import check_positive, check_range
+from .._validation import check_positive, check_range
 
 __all__ = ["facet_area", "footprint_load", "point_load"]
 

@@ -1,8 +1,8 @@
 """One mesh made ready to solve: properties, operators, constraints and the frequency solver.
 
 The chain is the scikit-fem one, each step a plain call: element properties from the mesh's
-materials and absorbing-zone depths -> `fem.assembly.assemble_operators` (once) ->
-`fem.harmonic.HarmonicProblem` (constraints) -> `fem.solvers.make_solver` (the symbolic analysis
+materials and absorbing-zone depths -> `fem.fem3d.assembly.assemble_operators` (once) ->
+`fem.fem3d.harmonic.HarmonicProblem` (constraints) -> `fem.fem3d.solvers.make_solver` (the symbolic analysis
 once) -> ``solve(frequency, load)`` per frequency.
 
 The mesh is any object with the attributes of ``mesh.TunnelMesh`` (`docs/interfaces.md`):
@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..damping import (ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_design_frequency_hz,
+                       pml_stretch_length_m)
 from .assembly import Operators, assemble_operators, dof_components, dof_locations, vector_element
-from .damping import (ABSORBING_KINDS, CylindricalPML, DampingModel, absorbing_zone_ratio, pml_design_frequency_hz,
-                      pml_stretch_length_m)
 from .harmonic import HarmonicProblem, constrained_dofs
 from .materials import as_elastic_material
 from .solvers import make_solver
@@ -115,7 +115,7 @@ class HarmonicModel:
         solver : {"auto", "pardiso", "amg", "superlu"}, default: "auto"
         precision : {"double", "single"}, default: "double"
         reuse_iterations : int, default: 0
-            PARDISO factorisation reuse across frequencies (`fem.solvers.PardisoSolver`).
+            PARDISO factorisation reuse across frequencies (`fem.fem3d.solvers.PardisoSolver`).
         chunk_memory_bytes : int, default: 256 MiB
         """
         damping = DampingModel() if damping is None else damping

@@ -8,7 +8,7 @@ degrees of freedom. Constraints of the quarter model:
 * the outer cylinder and the outer end face are fixed (all components zero), behind the
   absorbing zone.
 
-The reduced matrices keep the shared pattern of `fem.assembly.Operators`, and the upper triangle
+The reduced matrices keep the shared pattern of `fem.fem3d.assembly.Operators`, and the upper triangle
 (for the symmetric factorisation) is a fixed mask of it, so a new frequency costs only a linear
 combination of four ``data`` arrays.
 """
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ._validation import check_positive
+from .._validation import check_positive
+from ..damping import DampingModel
 from .assembly import Operators
-from .damping import DampingModel
 
 __all__ = ["HarmonicProblem", "constrained_dofs", "rigid_body_modes"]
 
