@@ -218,7 +218,7 @@ class DampingModel:
     def operator_polynomial(self) -> tuple[tuple[complex, complex], tuple[complex, complex]]:
         """``c_K = k0 + k1 omega`` and ``c_M = m0 + m1 omega`` as ``((k0, k1), (m0, m1))``, omega in rad/s.
 
-        Both damping models make the operator a quadratic polynomial in omega (`fem.reduced`).
+        Both damping models make the operator a quadratic polynomial in omega (`fem.fem3d.reduced`).
         """
         if self.kind == "hysteretic":
             return (2j, 0j), (0j, 0j)

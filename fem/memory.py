@@ -16,7 +16,7 @@ estimate, the limit and the settings that change them.
   (2 kB per dof: about 43 nonzeros per row at 20 bytes, times the hierarchy's 1.5 and GMRES's
   restart vectors);
 * P2 (not measured): about twice the nonzeros per row of P1, so twice the per-dof costs;
-* a PML (``[model] absorbing = "pml"``) makes ``K, M, K_xi, M_xi`` complex (`fem.assembly`), where
+* a PML (``[model] absorbing = "pml"``) makes ``K, M, K_xi, M_xi`` complex (`fem.fem3d.assembly`), where
   the graded zone's are real; the factor is complex either way (``A(omega)`` is). Everything but
   the factor is taken as `PML_BYTES_PER_DOF_RATIO` = 2 times the graded zone's, an upper bound,
   not a band's measured peak: the four matrices' data are exactly twice the bytes, and the mesh,
@@ -25,7 +25,7 @@ estimate, the limit and the settings that change them.
   zone's and its matrix data 2.00x; a band's ``/usr/bin/time -v`` peak, PML against graded on the
   same dofs, is not measured yet;
 * the reduced sweep (``[fem] sweep = "reduced"``, the default) adds its basis and temporaries,
-  `fem.reduced.memory_bytes_per_dof` (an upper bound: 8.4 kB per dof with the defaults, for a
+  `fem.fem3d.reduced.memory_bytes_per_dof` (an upper bound: 8.4 kB per dof with the defaults, for a
   basis of 220 vectors; the Turin 60 Hz P1 band, 77 vectors, peaked at 1.29 GiB with it against
   1.04 GiB per frequency).
 
@@ -93,9 +93,9 @@ def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "d
                        absorbing: str = "graded") -> tuple[str, float]:
     """``(solver that would run, estimated peak bytes)`` of one band's solve.
 
-    ``"auto"`` follows `fem.solvers.make_solver`: PARDISO if it fits within the limit, else AMG.
+    ``"auto"`` follows `fem.fem3d.solvers.make_solver`: PARDISO if it fits within the limit, else AMG.
     SuperLU is given PARDISO's estimate (its fill with a minimum-degree ordering is no smaller).
-    ``sweep = "reduced"`` adds the reduced basis (`fem.reduced.memory_bytes_per_dof`).
+    ``sweep = "reduced"`` adds the reduced basis (`fem.fem3d.reduced.memory_bytes_per_dof`).
     ``absorbing = "pml"`` (``[model] absorbing``) scales the part outside the factor by
     `PML_BYTES_PER_DOF_RATIO` (complex operators).
     """
@@ -142,7 +142,7 @@ def band_fix_advice(required_bytes: float) -> str:
     """The three ways out for a 3D band that does not fit, for a refusal message.
 
     A worker whose memory is at least the estimate (rounded up to whole GB) and that declares it to
-    the scheduler (`fem.parallel` routes each band by its ``MEMORY`` resource), the 2.5D section
+    the scheduler (`fem.fem3d.parallel` routes each band by its ``MEMORY`` resource), the 2.5D section
     model, which needs a fraction of the 3D model's memory, or a lower top frequency.
     """
     gigabytes = max(1, math.ceil(required_bytes / 1e9))

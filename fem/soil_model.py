@@ -3,7 +3,7 @@
 The site file's ``[fem] model`` chooses (`docs/interfaces.md`, `docs/fem25d.md`):
 
 ``"fem3d"`` (the default, the paper's model)
-    The 3D quarter model of `fem.sweep`: band meshes, Rayleigh or hysteretic damping, a graded
+    The 3D quarter model of `fem.fem3d.sweep`: band meshes, Rayleigh or hysteretic damping, a graded
     absorbing zone. FRFs exist up to the study length (10 m for Turin); beyond it they are zero.
 ``"fem2.5d"``
     The wavenumber-domain cross-section model of `fem.fem25d`, for tunnels that do not change
@@ -175,7 +175,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
         Run the sweep's tasks (3D chunks, 2.5D bands) on this Dask cluster; default: the 3D sweep
         in this process, the 2.5D bands on a local cluster of up to two workers.
     **sweep_options
-        For ``"fem3d"``: passed to `fem.sweep.compute_soil_frf` (``mesh_cache_dir``,
+        For ``"fem3d"``: passed to `fem.fem3d.sweep.compute_soil_frf` (``mesh_cache_dir``,
         ``memory_limit_bytes``, ...); the 2.5D model takes ``memory_limit_bytes`` only (its
         guard, `fem.fem25d.cost`; a ``TypeError`` names the others).
 
