@@ -240,7 +240,7 @@ def test_memory_estimate_reads_the_absorbing_kind():
 
     import mesh as mesh_pkg
     from fem import memory
-    from fem.parallel import band_memory
+    from fem.fem3d.parallel import band_memory
     from mesh.params import FullSpaceDomain, Material, MeshSettings
 
     graded = memory.solve_memory_bytes(100_000, solver="pardiso", order=2, sweep="reduced")[1]
