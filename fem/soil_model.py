@@ -191,7 +191,7 @@ def compute_site_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_
             return compute_3d(site, cache_dir=cache_dir, progress=progress, client=client, **sweep_options)
     limit = sweep_options.pop("memory_limit_bytes", None)  # the one option both models take
     if sweep_options:
-        raise TypeError(f"{', '.join(sorted(sweep_options))}: options of the 3D sweep (fem.sweep), "
+        raise TypeError(f"{', '.join(sorted(sweep_options))}: options of the 3D sweep (fem.fem3d.sweep), "
                         f"but this site's [fem] model is {fem.model!r}")
 
     from .fem25d import compute_soil_frf as compute_25d
