@@ -205,6 +205,25 @@ def _interval_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray, *,
     return w_a, w_b
 
 
+def _check_grid(k: np.ndarray) -> None:
+    """Refuse a wavenumber grid that does not start at 0 and increase strictly."""
+    if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
+        raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
+
+
+def _transform_weights(wavenumber_rad_m, distance_m, kernel: str) -> np.ndarray:
+    """The weights of :func:`cosine_transform_weights` (``kernel="cos"``) or
+    :func:`sine_transform_weights` (``"sin"``): each interval's two hat weights summed per sample."""
+    k = np.asarray(wavenumber_rad_m, dtype=float)
+    d = np.asarray(distance_m, dtype=float)
+    _check_grid(k)
+    w_a, w_b = _interval_weights(k[:-1], k[1:], d, kernel=kernel)
+    weights = np.zeros((d.size, k.size))
+    weights[:, :-1] += w_a
+    weights[:, 1:] += w_b
+    return weights / math.pi
+
+
 def cosine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarray) -> np.ndarray:
     """Weights ``W`` with ``u(d_i) = W[i] @ u^(k)`` for the even inverse transform.
 
@@ -222,15 +241,7 @@ def cosine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarra
     -------
     (nd, N + 1) ndarray
     """
-    k = np.asarray(wavenumber_rad_m, dtype=float)
-    d = np.asarray(distance_m, dtype=float)
-    if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
-        raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
-    w_a, w_b = _interval_weights(k[:-1], k[1:], d)
-    weights = np.zeros((d.size, k.size))
-    weights[:, :-1] += w_a
-    weights[:, 1:] += w_b
-    return weights / math.pi
+    return _transform_weights(wavenumber_rad_m, distance_m, "cos")
 
 
 @dataclass(frozen=True)
@@ -314,8 +325,7 @@ def refine_for_transform(
     """
     k = np.asarray(wavenumber_rad_m, dtype=float)
     d = np.asarray(distance_m, dtype=float)
-    if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
-        raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
+    _check_grid(k)
     if not (0 < tolerance and 0 <= floor and 0 < marking <= 1):
         raise ValueError(f"tolerance must be > 0, floor >= 0 and marking in (0, 1], got {tolerance}, {floor}, {marking}")
     points = list(k)
@@ -398,12 +408,4 @@ def sine_transform_weights(wavenumber_rad_m: np.ndarray, distance_m: np.ndarray)
     -------
     (nd, N + 1) ndarray
     """
-    k = np.asarray(wavenumber_rad_m, dtype=float)
-    d = np.asarray(distance_m, dtype=float)
-    if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
-        raise ValueError("wavenumber_rad_m must be strictly increasing from 0, with >= 2 samples")
-    w_a, w_b = _interval_weights(k[:-1], k[1:], d, kernel="sin")
-    weights = np.zeros((d.size, k.size))
-    weights[:, :-1] += w_a
-    weights[:, 1:] += w_b
-    return weights / math.pi
+    return _transform_weights(wavenumber_rad_m, distance_m, "sin")
