@@ -10,7 +10,8 @@ for PARDISO), ``sweep`` ("reduced": a few factorisations and a reduced basis for
 frequencies of a chunk, `fem.fem3d.reduced`; "per_frequency": one solve per frequency),
 ``reduced_tolerance`` (the reduced sweep's largest relative residual), ``reuse_iterations``
 (per-frequency sweep only: PARDISO factorisation reused across frequencies while GMRES
-converges within this many iterations; 0 = factor at every frequency).
+converges within this many iterations; 0 = factor at every frequency), ``pml_max_refinements``
+(2.5D only: the PML checks per band, `fem.fem25d.Fem25dSettings`; 0 = off).
 """
 
 from __future__ import annotations
@@ -59,6 +60,12 @@ class FemSettings:
     reuse_iterations : int, default: 30
         Per-frequency sweep, PARDISO: reuse a factorisation at the next frequencies while GMRES
         preconditioned by it converges within this many iterations (0: factor at every frequency).
+    pml_max_refinements : int, default: 0
+        ``fem2.5d`` only: how many times a band's PML may be refined by the PML check (its
+        highest frequency solved again with the PML's elements 1.5x smaller, the finer mesh kept
+        where the FRFs move by more than 5 %; docs/fem25d.md). 0: no check. On for the full-space
+        site, whose far field it fixes at 32 Hz; off by default because with surface receivers
+        it mistakes the soil's mesh error next to the PML for the PML's.
     """
 
     model: str = "fem3d"
@@ -76,6 +83,7 @@ class FemSettings:
     sweep: str = "reduced"
     reduced_tolerance: float = 1e-6
     reuse_iterations: int = 30
+    pml_max_refinements: int = 0
 
     def __post_init__(self):
         check_choice("fem.model", self.model, ("fem3d", "fem2.5d"))
@@ -91,6 +99,10 @@ class FemSettings:
         if isinstance(self.reuse_iterations, bool) or not isinstance(self.reuse_iterations, int) \
                 or self.reuse_iterations < 0:
             raise ValueError(f"fem.reuse_iterations must be an integer >= 0, got {self.reuse_iterations!r}")
+        if isinstance(self.pml_max_refinements, bool) or not isinstance(self.pml_max_refinements, int) \
+                or not 0 <= self.pml_max_refinements <= 6:
+            raise ValueError(f"fem.pml_max_refinements must be an integer in 0..6 (PML checks per band, 2.5D; "
+                             f"0 disables the check), got {self.pml_max_refinements!r}")
         if f_max < f_min:
             raise ValueError(f"fem.frequency_max_hz = {f_max} Hz must be >= fem.frequency_min_hz = {f_min} Hz")
         bands = tuple(check_positive(f"fem.bands_hz[{i}]", b, unit="Hz") for i, b in enumerate(self.bands_hz))

@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 
 MODELS = ("fem3d", "fem2.5d")
 #: Version of the 2.5D request; bump it when a change of `fem.fem25d` changes its results.
-MODEL_VERSION_25D = "fem2.5d-1"
+MODEL_VERSION_25D = "fem2.5d-2"
 
 
 def soil_model(site: dict) -> str:
@@ -54,7 +54,8 @@ def settings_25d(fem: FemSettings):
 
     # One worker process per core, at most two: the bands are independent (measured identical
     # to the serial run, docs/fem25d.md).
-    return Fem25dSettings(distance_step_m=fem.distance_step_m, workers=max(1, min(2, os.cpu_count() or 1)))
+    return Fem25dSettings(distance_step_m=fem.distance_step_m, pml_max_refinements=fem.pml_max_refinements,
+                          workers=max(1, min(2, os.cpu_count() or 1)))
 
 
 def _request_key_25d(site: dict, fem: FemSettings) -> str:

@@ -169,13 +169,17 @@ def worker_fem25d(site: dict, frequencies_hz: np.ndarray, workers: int, sampling
     ``sampling="fixed"``: the wavenumber grid and PML before issue 12
     (`Fem25dSettings.fixed_sampling`), to time the error control against it in the same run.
     """
+    from dataclasses import replace
+
     from fem.fem25d import Fem25dSettings, compute_soil_frf
     from fem.settings import FemSettings
+    from fem.soil_model import settings_25d
 
     site = with_model(site, "fem2.5d")
-    step = FemSettings.from_site(site).distance_step_m  # as fem.soil_model
-    settings = (Fem25dSettings.fixed_sampling(distance_step_m=step) if sampling == "fixed"
-                else Fem25dSettings(distance_step_m=step))
+    fem = FemSettings.from_site(site)
+    # what the site's run computes (fem.soil_model), in this process or on this many workers
+    settings = (Fem25dSettings.fixed_sampling(distance_step_m=fem.distance_step_m) if sampling == "fixed"
+                else replace(settings_25d(fem), workers=1))
     t0 = time.perf_counter()
     if workers == 0:
         frf = compute_soil_frf(site, frequencies_hz, settings=settings, progress=False)

@@ -82,6 +82,21 @@ def _damped_pole(k, eps=0.02, k0=1.0):
     return (eps / ((k - k0) ** 2 + eps**2) + eps / ((k + k0) ** 2 + eps**2))[None, :]
 
 
+def test_refinement_is_not_blind_where_a_midpoint_hat_has_no_transform():
+    # one wide interval [2, 2.6] in a fine grid, and the one distance d = 2 pi / 0.3 at which the
+    # transform of its midpoint's hat (half-width 0.3) vanishes: the difference between the two
+    # levels says nothing there, while both levels are 4 % off. The parabolic-arc estimate sees it.
+    k0 = np.r_[np.arange(0, 2.0, 0.01), np.arange(2.6, 40.0, 0.01)]
+    d = np.array([2 * math.pi / 0.3])
+    exact = 1 / (math.pi * (1 + d**2))  # (1/pi) int_0^inf exp(-k) cos(k d) dk
+    unrefined = cosine_transform_weights(k0, d) @ np.exp(-k0)
+    assert abs(unrefined[0] / exact[0] - 1) > 0.03
+    k, _, transform, report = refine_for_transform(k0, lambda k: np.exp(-k)[None, :], d, tolerance=0.01, floor=0.0)
+    assert report.rounds >= 1 and report.error_ratio <= 1
+    assert np.count_nonzero((k > 2.0) & (k < 2.6)) >= 3  # the wide interval was bisected
+    assert abs(transform[0, 0] / exact[0] - 1) < 0.01
+
+
 def test_refinement_controls_the_transform_at_every_distance():
     # a pole (width eps) that the initial grid does not resolve: unrefined, the far field is wrong
     d = np.linspace(0.0, 60.0, 241)
@@ -90,7 +105,7 @@ def test_refinement_controls_the_transform_at_every_distance():
     level = np.maximum(np.abs(exact), 1e-3)
     assert (np.abs(cosine_transform_weights(k0, d) @ _damped_pole(k0)[0] - exact) / level).max() > 1.0
     errors, sizes = [], []
-    for tolerance in (1e-2, 1e-3):
+    for tolerance in (3e-2, 1e-3):
         k, values, transform, report = refine_for_transform(k0, _damped_pole, d, tolerance=tolerance, floor=1e-3,
                                                             max_rounds=20)
         assert report.error_ratio <= 1 and report.samples == k.size

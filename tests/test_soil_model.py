@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fem.settings import FemSettings
+
 from fem import soil_model as sm
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,6 +50,19 @@ def test_request_key_follows_what_changes_the_result():
     faster["operation"]["speed_m_s"] = 12.0
     faster["roughness"]["sncf_a"] = 2e-6
     assert sm.request_key(faster) == key
+    # The PML check, a site key of its own: off leaves the key as it was, on changes it.
+    checked = copy.deepcopy(site)
+    checked["fem"].pop("pml_max_refinements", None)
+    unchecked = sm.request_key(checked)
+    checked["fem"]["pml_max_refinements"] = 0
+    assert sm.request_key(checked) == unchecked
+    checked["fem"]["pml_max_refinements"] = 2
+    assert sm.request_key(checked) != unchecked
+    assert sm.settings_25d(FemSettings.from_site(checked)).pml_max_refinements == 2
+    for bad in (-1, 7, 1.5, True):
+        checked["fem"]["pml_max_refinements"] = bad
+        with pytest.raises(ValueError, match=r"fem.pml_max_refinements must be an integer in 0..6"):
+            FemSettings.from_site(checked)
 
 
 @pytest.mark.parametrize("name", ["turin", "turin_full_space"])

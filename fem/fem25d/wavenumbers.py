@@ -26,8 +26,9 @@ pad footprint: the load's transform ``sinc(k L_p / 2)`` has fallen to a few per 
 
 Error control. That grid is only the start: :func:`refine_for_transform` evaluates the midpoint
 of every interval, estimates the transform's error at every distance of the dataset from the
-midpoint defects, and bisects the intervals that carry the error where it exceeds a relative
-tolerance (with a floor relative to the largest value), until the estimate passes. Far from the
+midpoint defects (two ways, so that no single distance is blind to an interval), and bisects
+the intervals that carry the error where it exceeds a relative tolerance (with a floor relative
+to the largest value), until the estimate passes. Far from the
 load the transform is a small remainder of cancelling contributions (at 40 m and 300 Hz about
 1e-5 of the driving point), so it needs the section response far more accurately than the
 driving point does; the control sees that for every output (the invert line and each receiver)
@@ -205,6 +206,19 @@ def _interval_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray, *,
     return w_a, w_b
 
 
+def _arc_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``(nd, n)``: ``1/pi int_a^b (1 - t^2) cos(k d) dk`` with ``t = (k - c) / w``, ``c`` and ``w`` the
+    interval's centre and half-width: the cosine transform of the unit parabolic arc on ``[a, b]``,
+    ``w cos(c d) 4 (sin x - x cos x) / x^3 / pi`` with ``x = w d`` (its series where ``x < 0.1``)."""
+    c = 0.5 * (np.asarray(a, dtype=float) + np.asarray(b, dtype=float))[None, :]
+    w = 0.5 * (np.asarray(b, dtype=float) - np.asarray(a, dtype=float))[None, :]
+    x = w * np.asarray(d, dtype=float)[:, None]
+    small = x < 0.1
+    xs = np.where(small, 1.0, x)
+    shape = np.where(small, 4 / 3 - 2 * x**2 / 15 + x**4 / 210, 4 * (np.sin(xs) - xs * np.cos(xs)) / xs**3)
+    return w * np.cos(c * np.asarray(d, dtype=float)[:, None]) * shape / math.pi
+
+
 def _check_grid(k: np.ndarray) -> None:
     """Refuse a wavenumber grid that does not start at 0 and increase strictly."""
     if k.ndim != 1 or k.size < 2 or k[0] != 0 or np.any(np.diff(k) <= 0):
@@ -280,15 +294,25 @@ def refine_for_transform(
 
     The error of the piecewise-linear Filon transform (:func:`cosine_transform_weights`) is the
     interpolation error of the integrand alone. It is estimated by one more level: with the
-    midpoint ``m`` of every interval ``[a, b]`` evaluated, the finer transform differs from the
-    coarser one by ``sum_i e_i H_i(d)``, where ``e_i = F(m) - (F(a) + F(b)) / 2`` is the
-    interval's midpoint interpolation defect and ``H_i(d)`` the transform of the hat function on
-    ``[a, b]`` peaking at ``m`` (its column of the finer grid's weights). Where that difference
-    exceeds ``tolerance * max(|u(d)|, floor * max_d |u|)`` at some distance and output, the
-    intervals whose term ``|e_i H_i(d)|`` is largest there (at least ``marking`` times the
-    largest, or above the tolerance on its own) are bisected, and their new midpoints
-    evaluated. So samples go where the transform at the distances that fail needs them, and a
-    receiver far along the axis is controlled at its own (small) level, not the driving point's.
+    midpoint ``m`` of every interval ``[a, b]`` evaluated, ``e_i = F(m) - (F(a) + F(b)) / 2`` is
+    the interval's midpoint interpolation defect, and the coarser level's error is estimated two
+    ways:
+
+    - ``sum_i e_i H_i(d)``, ``H_i(d)`` the transform of the hat function on ``[a, b]`` peaking
+      at ``m`` (its column of the finer grid's weights): exactly the finer level minus the
+      coarser one. It is blind at a distance where ``H_i(d)`` vanishes (``(b - a) d = 4 pi n``),
+      where both levels can be equally wrong;
+    - ``sum_i e_i P_i(d)``, ``P_i(d)`` the transform of the parabolic arc on ``[a, b]`` with peak
+      1 at ``m`` (:func:`_arc_weights`): the coarser level's error if ``F`` is quadratic on each
+      interval. Its zeros are not the hat's, and with both estimates small the finer level's
+      error (their difference for a quadratic ``F``) is small too.
+
+    Where the larger of the two exceeds ``tolerance * max(|u(d)|, floor * max_d |u|)`` at some
+    distance and output, the intervals whose term (``|e_i| max(|H_i(d)|, |P_i(d)|)``) is largest
+    there (at least ``marking`` times the largest, or above the tolerance on its own) are
+    bisected, and their new midpoints evaluated. So samples go where the transform at the
+    distances that fail needs them, and a receiver far along the axis is controlled at its own
+    (small) level, not the driving point's.
 
     Written here rather than taken from a library: adaptive quadrature packages (``scipy.integrate``,
     ``quadpy``) refine one integral of a scalar function they may call anywhere, whereas this
@@ -339,6 +363,7 @@ def refine_for_transform(
     # per interval [l, m, r]: the finer level's weights of its three nodes (the two halves'
     # Filon weights); only new intervals are computed, so a round costs what it adds
     weights = np.zeros((d.size, 0, 3))
+    arcs = np.zeros((d.size, 0))  # per interval: the transform of its unit parabolic arc
     ratio, rounds = math.inf, 0
     while True:
         new = np.flatnonzero(mid < 0)  # the intervals added last round (all of them at first), in order
@@ -352,15 +377,18 @@ def refine_for_transform(
         second = _interval_weights(grid[mid[new]], grid[right[new]], d)
         weights = np.concatenate([weights, np.stack([first[0], first[1] + second[0], second[1]], axis=2) / math.pi],
                                  axis=1)
+        arcs = np.concatenate([arcs, _arc_weights(grid[left[new]], grid[right[new]], d)], axis=1)
         nodes = np.stack([left, mid, right], axis=1)  # (n_intervals, 3)
         fine = np.einsum("dic,oic->do", weights, values[:, nodes])  # (nd, n_out)
         defect = values[:, mid] - 0.5 * (values[:, left] + values[:, right])  # (n_out, n_intervals)
         hat = weights[:, :, 1]  # the midpoint's hat function, transformed (nd, n_intervals)
-        estimate = hat @ defect.T  # fine - coarse, (nd, n_out)
+        # the coarse level's error, two ways: fine - coarse (exact, but blind at a distance where
+        # the hats' transforms vanish), and the defects' parabolic arcs (a quadratic integrand)
+        estimate = np.maximum(np.abs(hat @ defect.T), np.abs(arcs @ defect.T))  # (nd, n_out)
         level = np.abs(fine)
         allowed = tolerance * np.maximum(level, floor * level.max(axis=0, keepdims=True))
         allowed = np.where(allowed > 0, allowed, np.inf)
-        excess = np.abs(estimate) / allowed
+        excess = estimate / allowed
         ratio = float(excess.max())
         if ratio <= 1 or rounds == max_rounds:
             break
@@ -368,7 +396,8 @@ def refine_for_transform(
         for j in range(values.shape[0]):
             failing = excess[:, j] > 1
             if failing.any():
-                terms = np.abs(hat[failing] * defect[j][None, :]) / allowed[failing, j][:, None]
+                terms = np.maximum(np.abs(hat[failing]), np.abs(arcs[failing])) * np.abs(defect[j])[None, :] \
+                    / allowed[failing, j][:, None]
                 score = np.maximum(score, terms.max(axis=0))
         marked = (score >= marking * score.max()) | (score > 1)
         rounds += 1
@@ -377,7 +406,7 @@ def refine_for_transform(
         left = np.concatenate([left[keep], left[marked], mid[marked]])
         right = np.concatenate([right[keep], mid[marked], right[marked]])
         mid = np.concatenate([mid[keep], np.full(2 * int(marked.sum()), -1)])
-        weights = weights[:, keep]
+        weights, arcs = weights[:, keep], arcs[:, keep]
     if ratio > 1:
         logger.warning("wavenumber grid: the transform's estimated error is %.3g times its tolerance %.3g "
                        "after %d bisection rounds (raise max_refinements)", ratio, tolerance, rounds)
