@@ -82,6 +82,21 @@ def _damped_pole(k, eps=0.02, k0=1.0):
     return (eps / ((k - k0) ** 2 + eps**2) + eps / ((k + k0) ** 2 + eps**2))[None, :]
 
 
+def test_arc_weights_are_the_transform_of_the_parabolic_arc():
+    # (1/pi) int_a^b (1 - t^2) cos(k d) dk, t = (k - c) / w, against a fine trapezoid rule, on
+    # both sides of the series' switch (x = w d = 0.1)
+    from fem.fem25d.wavenumbers import _arc_weights
+
+    a, b = np.array([0.3, 2.0, 0.0]), np.array([0.5, 2.35, 1e-3])
+    d = np.array([0.0, 0.2, 0.99, 1.01, 5.0, 35.2, 200.0])
+    weights = _arc_weights(a, b, d)
+    for j in range(a.size):
+        k = np.linspace(a[j], b[j], 200_001)
+        t = (k - 0.5 * (a[j] + b[j])) / (0.5 * (b[j] - a[j]))
+        exact = np.trapezoid((1 - t**2)[None, :] * np.cos(k[None, :] * d[:, None]), k, axis=1) / math.pi
+        np.testing.assert_allclose(weights[:, j], exact, rtol=1e-7, atol=1e-12 * (b[j] - a[j]))
+
+
 def test_refinement_is_not_blind_where_a_midpoint_hat_has_no_transform():
     # one wide interval [2, 2.6] in a fine grid, and the one distance d = 2 pi / 0.3 at which the
     # transform of its midpoint's hat (half-width 0.3) vanishes: the difference between the two
