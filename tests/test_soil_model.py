@@ -59,6 +59,11 @@ def test_request_key_follows_what_changes_the_result():
     checked["fem"]["pml_max_refinements"] = 2
     assert sm.request_key(checked) != unchecked
     assert sm.settings_25d(FemSettings.from_site(checked)).pml_max_refinements == 2
+    checked3 = copy.deepcopy(checked)
+    checked3["fem"]["model"] = "fem3d"  # a 2.5D key: the 3D FRFs do not depend on it
+    unchecked3 = copy.deepcopy(checked3)
+    del unchecked3["fem"]["pml_max_refinements"]
+    assert sm.request_key(checked3) == sm.request_key(unchecked3)
     for bad in (-1, 7, 1.5, True):
         checked["fem"]["pml_max_refinements"] = bad
         with pytest.raises(ValueError, match=r"fem.pml_max_refinements must be an integer in 0..6"):

@@ -63,9 +63,11 @@ def request_key(site: dict) -> str:
     model = dict(site.get("model", {}))
     if model.get("absorbing") == "pml":  # its default design moved from "lowest" to "centre": key it explicitly
         model.setdefault("pml_design_frequency", PML_DESIGN_FREQUENCY)
+    fem = {k: v for k, v in site.get("fem", {}).items() if k != "pml_max_refinements"}  # a 2.5D key
     content = {
         "version": MODEL_VERSION,
-        **{name: site.get(name, {}) for name in ("tunnel", "soil", "mesh", "fem")},
+        **{name: site.get(name, {}) for name in ("tunnel", "soil", "mesh")},
+        "fem": fem,
         "model": model,
         "receivers": list(expand_receivers(site)),
         "footprint": {k: rail.get(k) for k in ("pad_footprint_length_m", "pad_footprint_width_m")},
