@@ -22,8 +22,8 @@ loaded from ``--cache-dir``; per band it prints the mesh report and writes ``mes
 (ParaView; cell fields material, absorbing_depth_m, region), ``report_<f>hz.txt`` and
 ``.json``, with ``--picture`` ``mesh_<f>hz.png``; for all bands ``mesh_summary.csv``.
 
-Realistic times (2 cores): Turin full space 2.5D, 1-300 Hz, 6 min (17 min with its PML check, shared
-cores); the Turin default with its surface receivers about 65 min; Turin 3D P2, band <= 60 Hz,
+Realistic times (2 cores): Turin full space 2.5D, 1-300 Hz, 5-6 min; the Turin default with its
+surface receivers about 65 min; Turin 3D P2, band <= 60 Hz,
 about 3 min and 6 GB; the 3D 150 Hz band needs about 16 GB and 40 min; the 300 Hz band does not
 fit in less than about 76 GB (README, "Limits").
 
