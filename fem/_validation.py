@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from numbers import Real
 
-__all__ = ["check_choice", "check_positive", "check_range"]
+__all__ = ["check_choice", "check_positive", "check_range", "check_pml_max_refinements"]
 
 
 def check_range(name: str, value, *, low: float | None = None, high: float | None = None,
@@ -45,6 +45,20 @@ def check_choice(name: str, value, choices: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in choices:
         allowed = " | ".join(repr(c) for c in choices)
         raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+    return value
+
+
+#: Most PML checks per band of the 2.5D model (each divides the PML's element size by 1.5).
+PML_MAX_REFINEMENTS_LIMIT = 6
+
+
+def check_pml_max_refinements(name: str, value) -> int:
+    """Return ``value`` if it is an integer in ``0..PML_MAX_REFINEMENTS_LIMIT``, else raise
+    ``ValueError``: the 2.5D PML check's rounds, read by `fem.settings.FemSettings` (site key) and
+    `fem.fem25d.Fem25dSettings`."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= PML_MAX_REFINEMENTS_LIMIT:
+        raise ValueError(f"{name} must be an integer in 0..{PML_MAX_REFINEMENTS_LIMIT} (PML checks per band of "
+                         f"the 2.5D model; 0 disables the check), got {value!r}")
     return value
 
 

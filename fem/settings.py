@@ -20,7 +20,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ._validation import check_choice, check_positive, check_range
+from ._validation import check_choice, check_pml_max_refinements, check_positive, check_range
 from .damping import DAMPING_KINDS, DampingModel
 from .fem3d.reduced import SWEEPS
 from .fem3d.solvers import SOLVERS
@@ -99,10 +99,7 @@ class FemSettings:
         if isinstance(self.reuse_iterations, bool) or not isinstance(self.reuse_iterations, int) \
                 or self.reuse_iterations < 0:
             raise ValueError(f"fem.reuse_iterations must be an integer >= 0, got {self.reuse_iterations!r}")
-        if isinstance(self.pml_max_refinements, bool) or not isinstance(self.pml_max_refinements, int) \
-                or not 0 <= self.pml_max_refinements <= 6:
-            raise ValueError(f"fem.pml_max_refinements must be an integer in 0..6 (PML checks per band, 2.5D; "
-                             f"0 disables the check), got {self.pml_max_refinements!r}")
+        check_pml_max_refinements("fem.pml_max_refinements", self.pml_max_refinements)
         if f_max < f_min:
             raise ValueError(f"fem.frequency_max_hz = {f_max} Hz must be >= fem.frequency_min_hz = {f_min} Hz")
         bands = tuple(check_positive(f"fem.bands_hz[{i}]", b, unit="Hz") for i, b in enumerate(self.bands_hz))

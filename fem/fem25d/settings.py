@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import check_pml_max_refinements
 from .solvers import SOLVERS
 from .wavenumbers import WavenumberSampling
 
@@ -138,10 +139,7 @@ class Fem25dSettings:
                              f"got {self.pml_reflection_tolerance!r}")
         _check("pml_elements", self.pml_elements, "(elements)", integer=True)
         _check("pml_tolerance", self.pml_tolerance, "(relative FRF change)")
-        if isinstance(self.pml_max_refinements, bool) or not isinstance(self.pml_max_refinements, int) \
-                or not 0 <= self.pml_max_refinements <= 6:
-            raise ValueError(f"pml_max_refinements must be an integer in 0..6 (PML checks per band; 0 disables "
-                             f"the check), got {self.pml_max_refinements!r}")
+        check_pml_max_refinements("pml_max_refinements", self.pml_max_refinements)
         if self.study_margin_m is not None:
             _check("study_margin_m", self.study_margin_m, "m")
         edges = tuple(float(e) for e in self.band_upper_edges_hz)

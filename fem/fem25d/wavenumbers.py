@@ -212,11 +212,12 @@ def _arc_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
     ``w cos(c d) 4 (sin x - x cos x) / x^3 / pi`` with ``x = w d`` (its series where ``x < 0.1``)."""
     c = 0.5 * (np.asarray(a, dtype=float) + np.asarray(b, dtype=float))[None, :]
     w = 0.5 * (np.asarray(b, dtype=float) - np.asarray(a, dtype=float))[None, :]
-    x = w * np.asarray(d, dtype=float)[:, None]
+    dd = np.asarray(d, dtype=float)[:, None]
+    x = w * dd
     small = x < 0.1
     xs = np.where(small, 1.0, x)
     shape = np.where(small, 4 / 3 - 2 * x**2 / 15 + x**4 / 210, 4 * (np.sin(xs) - xs * np.cos(xs)) / xs**3)
-    return w * np.cos(c * np.asarray(d, dtype=float)[:, None]) * shape / math.pi
+    return w * np.cos(c * dd) * shape / math.pi
 
 
 def _check_grid(k: np.ndarray) -> None:
@@ -393,11 +394,11 @@ def refine_for_transform(
         if ratio <= 1 or rounds == max_rounds:
             break
         score = np.zeros(left.size)
+        kernel = np.maximum(np.abs(hat), np.abs(arcs))  # per distance and interval, shared by the outputs
         for j in range(values.shape[0]):
             failing = excess[:, j] > 1
             if failing.any():
-                terms = np.maximum(np.abs(hat[failing]), np.abs(arcs[failing])) * np.abs(defect[j])[None, :] \
-                    / allowed[failing, j][:, None]
+                terms = kernel[failing] * np.abs(defect[j])[None, :] / allowed[failing, j][:, None]
                 score = np.maximum(score, terms.max(axis=0))
         marked = (score >= marking * score.max()) | (score > 1)
         rounds += 1
