@@ -15,7 +15,14 @@ estimate, the limit and the settings that change them.
 * AMG-GMRES keeps the complex matrix and a smoothed-aggregation hierarchy: ``AMG_BYTES_PER_DOF``
   (2 kB per dof: about 43 nonzeros per row at 20 bytes, times the hierarchy's 1.5 and GMRES's
   restart vectors);
-* P2 (not measured): about twice the nonzeros per row of P1, so twice the per-dof costs;
+* P2, measured on Turin's 61-150 Hz band (P2, 5 m PML, reduced sweep, 210,413 free dofs): the
+  process peaked at 8.54 GB (``/usr/bin/time -v``), of which PARDISO's own estimate after the
+  analysis was 3.90 GB, 1.5 times the P1 formula's ``n^(4/3)`` at those dofs
+  (`P2_FACTOR_RATIO`); the rest, 22 kB per dof with the PML and the reduced basis, gives
+  everything but the factor per dof as `P2_BYTES_PER_DOF_RATIO` = 0.8 of P1's with the PML's ratio
+  below (a P2 dof has fewer elements and mesh nodes behind it than a P1 dof). The model then
+  says 10.4 GB for that band, 1.2x the measured peak; on the 1-60 Hz band at Gmsh's 0.57 of the
+  bound (192k dofs) it says 9.3 GB against 6.9 GB measured;
 * a PML (``[model] absorbing = "pml"``) makes ``K, M, K_xi, M_xi`` complex (`fem.fem3d.assembly`), where
   the graded zone's are real; the factor is complex either way (``A(omega)`` is). Everything but
   the factor is taken as `PML_BYTES_PER_DOF_RATIO` = 2 times the graded zone's, an upper bound,
@@ -43,13 +50,17 @@ from mesh.params import ABSORBING_KINDS
 from ._validation import check_choice, check_positive
 from .fem3d.solvers import SOLVERS, available_memory_bytes
 
-__all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "PML_BYTES_PER_DOF_RATIO", "InsufficientMemoryError", "memory_limit_bytes",
+__all__ = ["BYTES_PER_DOF", "AMG_BYTES_PER_DOF", "PML_BYTES_PER_DOF_RATIO", "P2_BYTES_PER_DOF_RATIO", "P2_FACTOR_RATIO", "InsufficientMemoryError", "memory_limit_bytes",
            "dofs_from_nodes", "pardiso_bytes", "solve_memory_bytes", "check_memory", "band_fix_advice"]
 
 BYTES_PER_DOF = 14e3
 AMG_BYTES_PER_DOF = 2e3
 #: `BYTES_PER_DOF` with a PML over the graded zone's (module docstring: measured).
 PML_BYTES_PER_DOF_RATIO = 2.0
+#: P2's `BYTES_PER_DOF` and `AMG_BYTES_PER_DOF` over P1's, and its PARDISO factor over the P1
+#: formula at the same dofs (module docstring: measured).
+P2_BYTES_PER_DOF_RATIO = 0.8
+P2_FACTOR_RATIO = 1.5
 _PARDISO_DOFS, _PARDISO_BYTES = 412_135, 6.35e9
 #: P2 nodes per corner node of a tetrahedral mesh (corner nodes plus edges; E ~ V + T ~ 6.4 V).
 P2_NODES_PER_VERTEX = 7.4
@@ -84,7 +95,7 @@ def dofs_from_nodes(nodes: float, *, order: int = 1) -> int:
 def pardiso_bytes(dofs: float, *, precision: str = "double", order: int = 1) -> float:
     """Estimated PARDISO peak for ``dofs`` unknowns, bytes."""
     check_choice("precision", precision, ("double", "single"))
-    scale = (dofs / _PARDISO_DOFS) ** (4.0 / 3.0) * (2.0 if order == 2 else 1.0)
+    scale = (dofs / _PARDISO_DOFS) ** (4.0 / 3.0) * (P2_FACTOR_RATIO if order == 2 else 1.0)
     return _PARDISO_BYTES * scale * (0.5 if precision == "single" else 1.0)
 
 
@@ -104,11 +115,12 @@ def solve_memory_bytes(dofs: float, *, solver: str = "auto", precision: str = "d
     check_choice("solver", solver, SOLVERS)
     check_choice("sweep", sweep, SWEEPS)
     check_choice("absorbing", absorbing, ABSORBING_KINDS)
-    per_dof = (BYTES_PER_DOF * (2.0 if order == 2 else 1.0) * (PML_BYTES_PER_DOF_RATIO if absorbing == "pml" else 1.0)
+    p2 = P2_BYTES_PER_DOF_RATIO if order == 2 else 1.0
+    per_dof = (BYTES_PER_DOF * p2 * (PML_BYTES_PER_DOF_RATIO if absorbing == "pml" else 1.0)
                + (memory_bytes_per_dof() if sweep == "reduced" else 0.0))
     base = per_dof * dofs
     direct = base + pardiso_bytes(dofs, precision=precision, order=order)
-    iterative = base + AMG_BYTES_PER_DOF * (2.0 if order == 2 else 1.0) * dofs
+    iterative = base + AMG_BYTES_PER_DOF * p2 * dofs
     if solver == "auto":
         limit = memory_limit_bytes(limit_bytes)
         return ("pardiso", direct) if direct <= limit else ("amg", iterative)

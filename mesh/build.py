@@ -46,20 +46,6 @@ def _check_band(f_max_hz, band_min_hz):
     return f_max_hz, band_min_hz
 
 
-#: ``"auto"`` PML thickness in elements of the band's soil size bound (``docs/fem.md``, measured choice).
-PML_ELEMENTS = 2
-
-
-def _zone_thickness(spec, kind: str, *, cap_m: float, fastest_wave_speed_m_s: float, band_min_hz, rule: SizeRule) -> float:
-    """The absorbing zone's thickness, m: ``"auto"`` is one P wavelength for the graded zone, and
-    `PML_ELEMENTS` elements of the soil bound for a PML (whose stretch, not its thickness,
-    sets the absorption), both capped at ``cap_m``."""
-    if kind == "pml" and spec == "auto":
-        return min(PML_ELEMENTS * rule.bound_m, float(cap_m))
-    return absorbing_thickness(spec, cap_m=cap_m, fastest_wave_speed_m_s=fastest_wave_speed_m_s,
-                               band_min_hz=band_min_hz)
-
-
 def _check_absorbing(thickness: float, rule: SizeRule) -> None:
     if thickness < rule.bound_m:
         raise ValueError(
@@ -95,12 +81,10 @@ def plan_tunnel(domain: TunnelDomain, f_max_hz: float, *, settings: MeshSettings
                                                              tunnel.lining_thickness_m, f_max_hz),
             footprint_half_sides_m=(0.5 * domain.footprint.length_m, 0.5 * domain.footprint.width_m))
 
-    # A PML's "auto" thickness is counted in elements of every layer's bound (the layers present
-    # are known only once the outer radius is).
-    thickness = _zone_thickness(
-        extent.absorbing_thickness_m, extent.absorbing, cap_m=extent.absorbing_thickness_cap_m,
+    thickness = absorbing_thickness(
+        extent.absorbing_thickness_m, cap_m=extent.absorbing_thickness_cap_m,
         fastest_wave_speed_m_s=max(l.material.pressure_wave_speed_m_s for l in soil.layers),
-        band_min_hz=band_min_hz, rule=rule_for(range(len(soil.layers))))
+        band_min_hz=band_min_hz)
     rs = ro + extent.study_radial_m
     ra = rs + thickness
     for y in soil.interfaces_y_m:
@@ -132,10 +116,9 @@ def plan_full_space(domain: FullSpaceDomain, f_max_hz: float, *, settings: MeshS
     f_max_hz, band_min_hz = _check_band(f_max_hz, band_min_hz)
     vs = domain.material.shear_wave_speed_m_s
     rule = size_rule(f_max_hz, slowest_shear_wave_speed_m_s=vs, settings=settings)
-    thickness = _zone_thickness(domain.absorbing_thickness_m, domain.absorbing,
-                                cap_m=domain.absorbing_thickness_cap_m,
-                                fastest_wave_speed_m_s=domain.material.pressure_wave_speed_m_s,
-                                band_min_hz=band_min_hz, rule=rule)
+    thickness = absorbing_thickness(domain.absorbing_thickness_m, cap_m=domain.absorbing_thickness_cap_m,
+                                    fastest_wave_speed_m_s=domain.material.pressure_wave_speed_m_s,
+                                    band_min_hz=band_min_hz)
     rs, ls = domain.study_radius_m, domain.study_length_m
     layout = Layout("full_space", 0.0, 0.0, rs, rs + thickness, ls, ls + thickness,
                     ((-(rs + thickness), rs + thickness),), (0,), absorbing=domain.absorbing,

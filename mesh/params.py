@@ -367,16 +367,17 @@ class ModelExtent:
     study_length_m : float, default: 10.0
         Study area along the axis from the transverse symmetry plane, m.
     absorbing_thickness_m : float or "auto", default: "auto"
-        Thickness of the absorbing zone around the study area, m. ``"auto"``: graded, one P
-        wavelength of the fastest layer at the lowest frequency the mesh serves, capped at
-        ``absorbing_thickness_cap_m``; PML, ``mesh.build.PML_ELEMENTS`` elements of the band's
-        soil size bound (also capped).
+        Thickness of the absorbing zone around the study area, m. ``"auto"``, for either kind:
+        one P wavelength of the fastest layer at the lowest frequency the mesh serves, capped at
+        ``absorbing_thickness_cap_m`` (5 m for each of Turin's bands).
     absorbing_thickness_cap_m : float, default: 5.0
         Upper limit of the ``"auto"`` thickness, m.
-    absorbing : {"graded", "pml"}, default: "graded"
-        What absorbs the outgoing waves (``docs/fem.md``): ``"graded"``, the paper's zone of damping
-        rising with depth; ``"pml"``, a perfectly matched layer (complex stretch of the radius and
-        the axial coordinate, fixed per band).
+    absorbing : {"graded", "pml"}, default: "pml"
+        What absorbs the outgoing waves (``docs/fem.md``, "Absorbing zone: measured"): ``"pml"``, a
+        perfectly matched layer (complex stretch of the radius and the axial coordinate, fixed
+        per band), the default by measurement (against the 2.5D model over 1-150 Hz it is 3-10x
+        closer far along the invert than the graded zone of the same thickness); ``"graded"``,
+        the paper's zone of damping rising with depth.
     pml_design_frequency : {"lowest", "centre"}, default: `PML_DESIGN_FREQUENCY`
         With ``absorbing = "pml"``: the frequency whose P wave the stretch is designed to absorb
         (``fem.damping.pml_design_frequency_hz``): the band's lowest, or its geometric centre
@@ -387,7 +388,7 @@ class ModelExtent:
     study_length_m: float = 10.0
     absorbing_thickness_m: float | str = "auto"
     absorbing_thickness_cap_m: float = 5.0
-    absorbing: str = "graded"
+    absorbing: str = "pml"
     pml_design_frequency: str = PML_DESIGN_FREQUENCY
 
     def __post_init__(self):

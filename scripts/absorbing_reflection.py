@@ -5,8 +5,9 @@ The no-tunnel full space of Turin's soil (Vs 400 m/s, Poisson 0.3, 2000 kg/m^3, 
 at the origin, and the vertical displacement at points 1 m to the edge of the study area along
 +y, -y, +z and +x is compared with the exact Stokes solution (`coupling.greens.stokes_green`), at
 the lowest and the highest frequency of each band. For every band two zone thicknesses are
-meshed, the graded zone's ``"auto"`` (one P wavelength at the band's lowest frequency, capped at
-5 m) and the PML's ``"auto"`` (`mesh.build.PML_ELEMENTS` elements of the band's size bound), and
+meshed, the ``"auto"`` zone (one P wavelength at the band's lowest frequency, capped at 5 m) and
+a thin layer of `THIN_ELEMENTS` elements of the band's size bound (the PML's "auto" before it
+was measured here), and
 on each mesh the graded zone and the PML with each design frequency of its stretch (``[model]
 pml_design_frequency``: the band's lowest, its geometric centre) are solved: the same mesh, the
 same dofs, the same cost.
@@ -44,6 +45,8 @@ logger = logging.getLogger("absorbing_reflection")
 
 SOIL = {"shear_wave_speed_m_s": 400.0, "poisson_ratio": 0.3, "density_kg_m3": 2000.0}
 DAMPING_RATIO = 0.03
+#: The thin layer compared with the "auto" zone, in elements of the band's size bound.
+THIN_ELEMENTS = 2
 COLUMNS = ("band_hz", "frequency_hz", "thickness_m", "absorbing", "pml_design_frequency", "pml_design_hz",
            "pml_stretch_length_m", "pml_reflection_tolerance", "free_dofs", "max_relative_error",
            "rms_relative_error", "reflection_bound", "model_wall_s")
@@ -69,7 +72,8 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--max-element-size-m", type=float, default=1.0,
                         help="cap of the size bound, m (default 1: the points at 1 m are in the near field)")
     parser.add_argument("--thicknesses-m", type=float, nargs="*", default=None,
-                        help="zone thicknesses to mesh, m (default: the graded and the PML \"auto\")")
+                        help=f"zone thicknesses to mesh, m (default: the \"auto\" zone and {THIN_ELEMENTS} "
+                             "elements of the band's size bound)")
     parser.add_argument("--pml-reflection-tolerance", type=float, default=DampingModel().pml_reflection_tolerance,
                         help="the PML's design reflection at its design frequency (default 0.01)")
     parser.add_argument("--absorbing", nargs="+", choices=ABSORBING_KINDS, default=list(ABSORBING_KINDS),
@@ -95,10 +99,9 @@ def main(argv=None) -> list[dict]:
         settings = MeshSettings(element_order=p, absorbing_elements_per_wavelength=3.0,
                                 elements_per_wavelength=max(8.0, p * SOIL["shear_wave_speed_m_s"]
                                                             / (high * args.max_element_size_m)))
-        thicknesses = args.thicknesses_m or [
-            plan_full_space(FullSpaceDomain(material=material, study_radius_m=args.study_radius_m, absorbing=kind),
-                            high, settings=settings, band_min_hz=low)[0].absorbing_thickness_m
-            for kind in ("graded", "pml")]
+        layout, rule = plan_full_space(FullSpaceDomain(material=material, study_radius_m=args.study_radius_m),
+                                       high, settings=settings, band_min_hz=low)
+        thicknesses = args.thicknesses_m or [layout.absorbing_thickness_m, THIN_ELEMENTS * rule.bound_m]
         for thickness in thicknesses:
             domain = FullSpaceDomain(material=material, study_radius_m=args.study_radius_m,
                                      absorbing_thickness_m=float(thickness))

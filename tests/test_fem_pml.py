@@ -151,10 +151,9 @@ def test_band_pml_from_the_mesh_layout_and_its_errors():
                                               density_kg_m3=2000.0, damping_ratio=0.03)
     settings = MeshSettings(elements_per_wavelength=8.0, element_order=1)
     tm = mesh_pkg.build_full_space(FullSpaceDomain(material=material, study_radius_m=2.0, absorbing="pml",
-                                                   pml_design_frequency="lowest"), 40.0,
-                                   settings=settings, band_min_hz=20.0, cache_dir=None)
-    # "auto": two elements of the bound (P1, 8 per shear wavelength at 40 Hz: 1.25 m)
-    assert tm.absorbing_thickness_m == pytest.approx(2 * 400.0 / (8 * 40.0))
+                                                   absorbing_thickness_m=1.25, pml_design_frequency="lowest"),
+                                   40.0, settings=settings, band_min_hz=20.0, cache_dir=None)
+    assert tm.absorbing_thickness_m == pytest.approx(1.25)
     damping = DampingModel(kind="hysteretic")
     pml = band_pml(tm, damping)
     k_p = 2 * np.pi * 20.0 / material.pressure_wave_speed_m_s
@@ -184,7 +183,7 @@ def test_band_pml_from_the_mesh_layout_and_its_errors():
 
 
 def test_model_absorbing_key_is_checked_and_sets_the_auto_thickness():
-    from mesh.build import PML_ELEMENTS, plan_tunnel
+    from mesh.build import plan_tunnel
     from mesh.params import MeshSettings, ModelExtent, TunnelDomain
 
     with pytest.raises(ValueError, match="model.absorbing"):
@@ -196,7 +195,8 @@ def test_model_absorbing_key_is_checked_and_sets_the_auto_thickness():
             "soil": {"layers": [{"name": "sand", "shear_wave_speed_m_s": 400.0, "poisson_ratio": 0.3,
                                  "density_kg_m3": 2000.0, "damping_ratio": 0.03}]}}
     settings = MeshSettings(element_order=2)
-    graded, rule = plan_tunnel(TunnelDomain.from_site(site), 150.0, settings=settings, band_min_hz=61.0)
+    graded, rule = plan_tunnel(TunnelDomain.from_site({**site, "model": {"absorbing": "graded"}}), 150.0,
+                               settings=settings, band_min_hz=61.0)
     pml, _ = plan_tunnel(TunnelDomain.from_site({**site, "model": {"absorbing": "pml"}}), 150.0,
                          settings=settings, band_min_hz=61.0)
     assert graded.absorbing == "graded" and graded.absorbing_thickness_m == pytest.approx(5.0)
@@ -208,7 +208,10 @@ def test_model_absorbing_key_is_checked_and_sets_the_auto_thickness():
         dataclasses.replace(pml, pml_design_frequency="lowest"), rule, settings, "4.13")
     assert cache_key(pml, rule, settings, "4.13") != cache_key(
         dataclasses.replace(pml, study_length_m=11.0), rule, settings, "4.13")
-    assert pml.absorbing_thickness_m == pytest.approx(PML_ELEMENTS * rule.bound_m)
+    # "auto" is one P wavelength at the band's lowest frequency, capped, for both kinds (measured:
+    # docs/fem.md), and the PML is the default
+    assert pml.absorbing_thickness_m == pytest.approx(graded.absorbing_thickness_m)
+    assert ModelExtent().absorbing == "pml"
 
 
 def test_absorbing_reflection_script_solves_both_kinds_on_the_same_mesh(tmp_path):

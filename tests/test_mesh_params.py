@@ -36,7 +36,8 @@ def test_turin_site_reads():
     assert domain.tunnel.outer_radius_m == pytest.approx(3.7)
     assert domain.soil.layers[0].shear_wave_speed_m_s == 400.0
     assert domain.footprint == mesh.Footprint(0.20, 0.30)
-    assert mesh.MeshSettings.from_site(SITE).size_factor == 0.57
+    assert mesh.MeshSettings.from_site(SITE).size_factor == 1.0
+    assert domain.extent.absorbing == "pml"
     (receiver,) = mesh.receivers_from_site(SITE)
     assert receiver.name == "invert_sensor" and receiver.x_m == 0.6
     # lining E = 30 GPa, nu = 0.2, rho = 2500: Vs = sqrt(E / (2 (1 + nu) rho))

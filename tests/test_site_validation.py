@@ -136,12 +136,12 @@ def test_pad_window_longer_than_the_fem_frfs_is_a_warning_or_in_strict_mode_an_e
 def test_a_band_that_would_not_fit_in_memory_is_refused_with_its_estimate_and_what_fits():
     site = _site("fem.frequency_max_hz", 150.0)
     site["fem"]["bands_hz"] = [60.0, 150.0]
-    site["mesh"]["element_order"] = 1  # the P1 meshes of docs/mesh.md
+    site["mesh"]["element_order"] = 1  # P1 at the bound: about 1.1 GB for the 60 Hz band, 4.3 GB for 150 Hz
     with pytest.raises(SiteError) as caught:
-        check_site(site, fem=True, memory_limit_bytes=4e9)
+        check_site(site, fem=True, memory_limit_bytes=3e9)
     (problem,) = [p for p in caught.value.problems if "150 Hz" in p]
     assert "the FEM band <= 150 Hz (" in problem and "dofs, solver amg) needs about" in problem
-    assert "more than the memory limit of 4.0 GB" in problem
+    assert "more than the memory limit of 3.0 GB" in problem
     assert "the highest band edge that fits is about" in problem
     assert "run it on a Dask worker with at least" in problem and '[fem] model = "fem2.5d"' in problem
     fits = float(problem.split("fits is about ")[1].split(" Hz")[0])
@@ -184,7 +184,8 @@ def test_mesh_size_estimate_of_the_turin_meshes(band_min_hz, f_max_hz, measured_
     """The P1 node counts of docs/mesh.md (Gmsh HXT, size factor 0.57, structured lining),
     estimated without meshing: close for the big bands the memory guard is for."""
     site = copy.deepcopy(TURIN)
-    site["mesh"]["element_order"] = 1
+    site["mesh"].update(element_order=1, size_factor=0.57)  # the meshes as they were measured
+    site["model"]["absorbing"] = "graded"
     domain, settings = mesh.TunnelDomain.from_site(site), mesh.MeshSettings.from_site(site)
     estimate = estimate_tunnel_mesh(domain, f_max_hz, settings=settings, band_min_hz=band_min_hz)
     assert estimate["nodes"] == pytest.approx(measured_nodes, rel=tolerance)

@@ -22,7 +22,7 @@ sweep is run:
   `load_frequency` verifies it, and a damaged file is reported, deleted and solved again. A chunk
   with any frequency missing is solved again whole (from its fresh start, so the missing values
   are the ones an uninterrupted run gives); only the missing files are written. Inside a reduced
-  chunk (up to 60 frequencies, one basis) the basis is kept after each expansion point
+  chunk (up to 90 frequencies, one basis) the basis is kept after each expansion point
   (`BasisCheckpoint`, ``<entry>/chunks/<chunk>/point_<k>.npz``): a chunk solved again starts from
   the points done and goes on as the uninterrupted sweep would, so a kill (of the whole run, or
   of one Dask worker, whose tasks the scheduler gives to another) loses at most the expansion

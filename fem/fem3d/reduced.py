@@ -50,9 +50,10 @@ logger = logging.getLogger(__name__)
 #: How a chunk of frequencies is solved (``[fem] sweep``): this module's sweep, or one solve each.
 SWEEPS = ("reduced", "per_frequency")
 #: Frequencies per chunk of the reduced sweep (`fem.fem3d.parallel`): its factorisations serve them all,
-#: so chunks are long (Turin 1-60 Hz, P1: 2 factorisations and 17.5 s as one chunk, 5 and 29 s as
-#: two of 30).
-CHUNK_FREQUENCIES = 60
+#: so chunks are long. Measured: Turin 1-60 Hz, P1, 2 factorisations and 17.5 s as one chunk, 5 and
+#: 29 s as two of 30; Turin 61-150 Hz (P2 at the bound, 5 m PML, 210k dofs, Rayleigh damping),
+#: 3 factorisations and 245 s as one chunk of 90, 5 and 343 s as two of 45 (docs/fem.md).
+CHUNK_FREQUENCIES = 90
 #: Relative residual accepted at every frequency (see the module docstring).
 DEFAULT_TOLERANCE = 1e-6
 #: Krylov vectors per expansion point: one factorisation buys this many solves. Measured on the

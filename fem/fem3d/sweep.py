@@ -97,7 +97,7 @@ def compute_soil_frf(site: dict, *, cache_dir: str | Path | None = DEFAULT_CACHE
         Solve the chunks as Dask tasks on this client's cluster (`coupling.distributed.dask_client`);
         default: in this process.
     chunk_frequencies : int, optional
-        Frequencies per chunk at most (`fem.fem3d.parallel.plan_chunks`); default 60 for ``[fem] sweep =
+        Frequencies per chunk at most (`fem.fem3d.parallel.plan_chunks`); default 90 for ``[fem] sweep =
         "reduced"``, 6 for "per_frequency" (`fem.fem3d.parallel.DEFAULT_CHUNK_FREQUENCIES`). Part of what
         the numbers depend on (to round-off of the reduced sweep's tolerance), so keep it when
         resuming.
