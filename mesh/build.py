@@ -198,9 +198,20 @@ def load(path: str | Path, *, layout: Layout, rule: SizeRule, materials) -> Tunn
 
 @contextlib.contextmanager
 def _gmsh_model(name: str, threads: int):
-    """A fresh Gmsh model; initialises and finalises Gmsh only if it was not running."""
-    import gmsh
+    """A fresh Gmsh model; initialises and finalises Gmsh only if it was not running.
 
+    Gmsh shares the process's OpenMP runtime (libgomp) with MKL, and meshing with
+    ``General.NumThreads`` leaves that runtime at Gmsh's thread count for the rest of the process,
+    although ``omp_get_max_threads`` still reports the old one: PARDISO then factors on one core.
+    Measured: Turin's 61-150 Hz 3D band, its mesh built in the same process, ran at 1.1 cores
+    (361 s) against 1.75 cores (247 s) with the mesh read from the cache. So the runtime's thread
+    count is set back on the way out (`threadpoolctl`).
+    """
+    import gmsh
+    from threadpoolctl import ThreadpoolController
+
+    openmp = ThreadpoolController().select(user_api="openmp").lib_controllers
+    openmp_threads = [library.num_threads for library in openmp]
     started = not gmsh.isInitialized()
     if started:
         gmsh.initialize(readConfigFiles=False)
@@ -220,6 +231,8 @@ def _gmsh_model(name: str, threads: int):
         gmsh.model.remove()
         if started:
             gmsh.finalize()
+        for library, count in zip(openmp, openmp_threads):
+            library.set_num_threads(count)
 
 
 def _gmsh_version() -> str:
