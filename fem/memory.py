@@ -57,8 +57,8 @@ BYTES_PER_DOF = 14e3
 AMG_BYTES_PER_DOF = 2e3
 #: `BYTES_PER_DOF` with a PML over the graded zone's (module docstring: measured).
 PML_BYTES_PER_DOF_RATIO = 2.0
-#: P2's `BYTES_PER_DOF` and `AMG_BYTES_PER_DOF` over P1's, and its PARDISO factor over the P1
-#: formula at the same dofs (module docstring: measured).
+#: P2's `BYTES_PER_DOF` over P1's, and its PARDISO factor over the P1 formula at the same dofs
+#: (module docstring: measured). `AMG_BYTES_PER_DOF` takes the same P2 ratio, not measured for AMG.
 P2_BYTES_PER_DOF_RATIO = 0.8
 P2_FACTOR_RATIO = 1.5
 _PARDISO_DOFS, _PARDISO_BYTES = 412_135, 6.35e9

@@ -23,9 +23,9 @@ loaded from ``--cache-dir``; per band it prints the mesh report and writes ``mes
 ``.json``, with ``--picture`` ``mesh_<f>hz.png``; for all bands ``mesh_summary.csv``.
 
 Realistic times (2 cores): Turin full space 2.5D, 1-300 Hz, 5-6 min; the Turin default with its
-surface receivers about 65 min; Turin 3D P2, band <= 60 Hz,
-about 3 min and 6 GB; the 3D 150 Hz band needs about 16 GB and 40 min; the 300 Hz band does not
-fit in less than about 76 GB (README, "Limits").
+surface receivers about 65 min; Turin 3D (P2 at the bound, 5 m PML), band <= 60 Hz, about
+2.6 min and 6 GB, band <= 150 Hz about 4.2 min and 8.4 GB; the 300 Hz band needs about 45 GB
+(docs/fem.md, "The 3D default, measured to 150 Hz").
 
 Examples
 --------
