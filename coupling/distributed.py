@@ -23,7 +23,7 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["dask_client", "local_workers"]
+__all__ = ["dask_client", "local_cluster", "local_workers"]
 
 logger = logging.getLogger(__name__)
 
@@ -34,6 +34,35 @@ def local_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux
         return max(1, os.cpu_count() or 1)
+
+
+#: Environment variables that Dask's nanny sets in a worker before it starts, which metrovib's
+#: workers must not have: ``MALLOC_TRIM_THRESHOLD_`` (Dask's default 65536). Setting any of glibc's
+#: malloc thresholds switches off its dynamic mmap threshold, so every array above 128 kB is
+#: mapped and unmapped afresh and each of its pages faulted in again: one 2.5D band (Turin,
+#: 241-270 Hz) took 101 s in a Dask worker against 44 s in a plain process, 38 s of it in the
+#: kernel for 14.9 million page faults (against 0.1 million). Without it the same band takes 55 s in
+#: a worker with 1.3 s in the kernel (`scripts/bench_frf.py` measures the sweep).
+UNSET_WORKER_ENVIRONMENT = ("MALLOC_TRIM_THRESHOLD_",)
+
+
+@contextlib.contextmanager
+def local_cluster(n_workers: int, **kwargs) -> Iterator["distributed.LocalCluster"]:  # noqa: F821
+    """A ``LocalCluster`` of ``n_workers`` single-threaded worker processes, closed on exit.
+
+    Dask's nanny environment for the workers is kept (one OpenMP, MKL and OpenBLAS thread each)
+    except :data:`UNSET_WORKER_ENVIRONMENT`. ``kwargs`` go to ``LocalCluster`` (for example
+    ``memory_limit`` and ``resources``).
+    """
+    import dask
+    from distributed import LocalCluster
+
+    environment = {key: value for key, value in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+                   if key not in UNSET_WORKER_ENVIRONMENT}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environment}), \
+            LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                         **kwargs) as cluster:
+        yield cluster
 
 
 @contextlib.contextmanager
@@ -60,7 +89,7 @@ def dask_client(scheduler: str | os.PathLike | None = None, *, workers: int | No
     ------
     distributed.Client
     """
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler is not None:
         if workers is not None:
@@ -86,7 +115,6 @@ def dask_client(scheduler: str | os.PathLike | None = None, *, workers: int | No
 
     per_worker = parse_memory_limit(memory_limit, 1, logger=logger)  # what each worker takes, bytes
     resources = {"MEMORY": float(per_worker)} if per_worker else None
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, memory_limit=per_worker,
-                      resources=resources, dashboard_address=":0") as cluster, Client(cluster) as client:
+    with local_cluster(n, memory_limit=per_worker, resources=resources) as cluster, Client(cluster) as client:
         logger.info("dask: local cluster of %d single-threaded workers", n)
         yield client

@@ -377,6 +377,42 @@ def test_reduced_pencil_evaluation_matches_batched_solves():
         solver.release()
 
 
+def test_reduced_pencil_is_kept_for_its_basis_and_frequency_only():
+    """A few hundred candidates evaluated again with the same basis and frequency (the wavenumber
+    refinement's rounds) reuse one decomposition of the pencil; a new basis vector or another
+    frequency discards it. Each way the reduced solutions are the batched dense solves'."""
+    from fem._threads import limited_threads
+
+    def dense(basis, k, omega):
+        return ReducedBasis._dense_solutions(basis, k, omega)
+
+    with limited_threads(1):
+        operators, _ = _small_operators()
+        omega = 2 * math.pi * 30.0
+        solver = make_solver(operators.pattern, "auto")
+        basis = ReducedBasis(operators, solver)
+        k_s = omega / 400.0
+        basis.sweep(np.linspace(0.0, 3 * k_s, 200), omega, tolerance=1e-5)
+        made = []
+        decompose = basis._pencil_decomposition
+        basis._pencil_decomposition = lambda w: made.append(w) or decompose(w)
+        k1, k2 = np.linspace(0.0, 3 * k_s, 301), np.linspace(0.01 * k_s, 2.9 * k_s, 250)
+        assert k1.size < PENCIL_MIN_CANDIDATES
+        for w in (omega, 2 * math.pi * 31.0):
+            basis._add(1.5 * k_s, w)  # a new basis: its first call is solved densely
+            assert np.array_equal(basis._reduced_solutions(k1, w), dense(basis, k1, w))
+            assert made == [omega] * (w != omega)
+            for k in (k2, k1, k2):  # later calls with this basis and frequency: one decomposition
+                y = basis._reduced_solutions(k, w)
+                exact = dense(basis, k, w)
+                assert np.linalg.norm(y - exact, axis=1).max() <= 1e-8 * np.linalg.norm(exact, axis=1).min()
+            assert made == [omega] * (w != omega) + [w]
+        other = 2 * math.pi * 32.0  # the same basis at another frequency: dense first
+        assert np.array_equal(basis._reduced_solutions(k1, other), dense(basis, k1, other))
+        assert len(made) == 2
+        solver.release()
+
+
 def test_thread_limit_is_applied_and_restored():
     from fem._threads import _openblas_controls, limited_threads
 

@@ -393,10 +393,11 @@ def _dask_bands(client, model: SectionModel, settings: Fem25dSettings, bands, fr
 
 def _local_cluster_bands(workers: int, model: SectionModel, settings: Fem25dSettings, bands, frequency):
     """`_dask_bands` on a local cluster of ``workers`` single-threaded processes, closed afterwards."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            Client(cluster) as client:
+    from coupling.distributed import local_cluster
+
+    with local_cluster(workers) as cluster, Client(cluster) as client:
         yield from _dask_bands(client, model, settings, bands, frequency)
 
 

@@ -9,7 +9,8 @@ solves chosen where the current approximation is worst:
 
 1. ``V`` (orthonormal columns) spans the solutions computed so far; the Galerkin reduced system
    ``V^H A(k, w) V y = V^H g`` is solved for *every* candidate wavenumber: a batched dense solve of
-   size ``m`` (the basis size) for up to a thousand candidates, beyond that through one
+   size ``m`` (the basis size) for up to a thousand candidates, beyond that (or when the same
+   basis is evaluated again at the same frequency, as the wavenumber refinement does) through one
    eigen-decomposition of the reduced quadratic pencil in ``k`` (``O(m^2)`` per candidate; far
    surface receivers need up to ten thousand candidates per frequency). The projections
    ``V^H K_j V`` do not depend on ``(k, w)``, so the basis carries over from one frequency to the
@@ -41,6 +42,9 @@ __all__ = ["ReducedBasis", "PENCIL_MIN_CANDIDATES"]
 #: Candidates from which the reduced system goes through its pencil's eigen-decomposition: one
 #: decomposition of size ``2m`` costs as much as 300-500 dense solves (measured for m = 40-160).
 PENCIL_MIN_CANDIDATES = 1000
+
+#: Candidates per batched dense solve (:meth:`ReducedBasis._dense_solutions`).
+DENSE_BATCH = 8
 
 logger = logging.getLogger(__name__)
 
@@ -81,6 +85,9 @@ class ReducedBasis:
         self._receivers = np.zeros((operators.receivers.shape[0], max_size), dtype=complex)
         self.size = 0
         self.n_solves = 0
+        self._version = 0  # counts changes of the basis: a cached decomposition is valid for one
+        self._pencil = None  # (omega, version, eigenvalues, X_1 diag(c)) or (omega, version, None)
+        self._dense_state = None  # (omega, version) of the last call solved densely
 
     def _reset(self) -> None:
         logger.info("reduced basis full (%d vectors): restarting", self.size)
@@ -115,6 +122,7 @@ class ReducedBasis:
         self._footprint[m] = self.operators.footprint_average @ v
         self._receivers[:, m] = self.operators.receivers @ v
         self.size = m + 1
+        self._version += 1
         return True
 
     def _evaluate(self, k: np.ndarray, omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -143,41 +151,65 @@ class ReducedBasis:
         eigen-decomposition of the reduced quadratic pencil: with ``w = (y, k y)`` the system is
         ``(S + k I) w = (0, A2^{-1} V^H g)``, ``S = [[0, -I], [A2^{-1} A0, A2^{-1} A1]]``, so with
         ``S = X diag(lambda) X^{-1}``, ``y(k) = X_1 diag(1 / (lambda + k)) X^{-1} (0, A2^{-1} V^H g)``:
-        one decomposition of size ``2m`` per call, then ``O(m^2)`` per candidate instead of a dense
-        solve ``O(m^3)`` each. The decomposition is checked against direct solves at a few
+        one decomposition of size ``2m`` per basis and frequency, then ``O(m^2)`` per candidate
+        instead of a dense solve ``O(m^3)`` each. It is made for a call of at least
+        :data:`PENCIL_MIN_CANDIDATES` candidates, or for the second call with the same basis and
+        frequency (the wavenumber refinement's rounds evaluate a few hundred new wavenumbers each
+        with an unchanged basis: 85-95 % of the dense solves of a Turin band), and kept until the
+        basis or the frequency changes. Each use is checked against direct solves at a few
         candidates; if the eigenvectors are too ill-conditioned for that check (relative
         difference above 1e-8), the direct batched solves are used. Either way the residuals that
         decide the basis are computed from the returned ``y``, so the error control stands.
         """
-        if k.size < PENCIL_MIN_CANDIDATES:
+        state = (omega, self._version)
+        if self._pencil is None or self._pencil[:2] != state:
+            if k.size < PENCIL_MIN_CANDIDATES and self._dense_state != state:
+                self._dense_state = state
+                return self._dense_solutions(k, omega)
+            self._pencil = (*state, *self._pencil_decomposition(omega))
+        if self._pencil[2] is None:
             return self._dense_solutions(k, omega)
-        m = self.size
-        reduced = self._reduced[:, :m, :m]
-        a0, a1, a2 = reduced[0] - omega**2 * reduced[3], reduced[1], reduced[2]
-        rhs = self._Vg[:m]
-        try:
-            a2_a0, a2_a1, a2_b = np.split(np.linalg.solve(a2, np.column_stack([a0, a1, rhs])), [m, 2 * m], axis=1)
-            companion = np.block([[np.zeros((m, m)), -np.eye(m)], [a2_a0, a2_a1]])
-            lam, vectors = np.linalg.eig(companion)
-            coefficients = np.linalg.solve(vectors, np.concatenate([np.zeros(m), a2_b[:, 0]]))
-        except np.linalg.LinAlgError:
-            return self._dense_solutions(k, omega)
-        y = ((vectors[:m] * coefficients) @ (1.0 / (lam[:, None] + k[None, :]))).T
-        check = np.linspace(0, k.size - 1, 6).round().astype(int)
+        lam, left = self._pencil[2:]
+        y = (left @ (1.0 / (lam[:, None] + k[None, :]))).T
+        check = np.unique(np.linspace(0, k.size - 1, min(k.size, 6 if k.size >= PENCIL_MIN_CANDIDATES else 2))
+                          .round().astype(int))
         exact = self._dense_solutions(k[check], omega)
         error = np.linalg.norm(y[check] - exact, axis=1) / np.maximum(np.linalg.norm(exact, axis=1), 1e-300)
         if not np.all(error <= 1e-8):
             logger.debug("reduced pencil eigenvectors ill-conditioned (%.1e): direct solves", error.max())
+            self._pencil = (*state, None)
             return self._dense_solutions(k, omega)
         return y
+
+    def _pencil_decomposition(self, omega: float):
+        """``(lambda, X_1 diag(c))`` of the reduced pencil at ``omega`` (see `_reduced_solutions`),
+        or ``(None,)`` if ``A2`` is singular."""
+        m = self.size
+        reduced = self._reduced[:, :m, :m]
+        a0, a1, a2 = reduced[0] - omega**2 * reduced[3], reduced[1], reduced[2]
+        try:
+            a2_a0, a2_a1, a2_b = np.split(np.linalg.solve(a2, np.column_stack([a0, a1, self._Vg[:m]])),
+                                          [m, 2 * m], axis=1)
+            companion = np.block([[np.zeros((m, m)), -np.eye(m)], [a2_a0, a2_a1]])
+            lam, vectors = np.linalg.eig(companion)
+            coefficients = np.linalg.solve(vectors, np.concatenate([np.zeros(m), a2_b[:, 0]]))
+        except np.linalg.LinAlgError:
+            return (None,)
+        return lam, vectors[:m] * coefficients
 
     def _dense_solutions(self, k: np.ndarray, omega: float) -> np.ndarray:
         """The same ``y(k)`` (nk, m) by one batched dense solve of size ``m`` per candidate."""
         m = self.size
         reduced = self._reduced[:, :m, :m]
-        system = ((reduced[0] - omega**2 * reduced[3])[None] + k[:, None, None] * reduced[1][None]
-                  + (k * k)[:, None, None] * reduced[2][None])
-        return np.linalg.solve(system, np.broadcast_to(self._Vg[:m], (k.size, m))[..., None])[..., 0]
+        a0 = reduced[0] - omega**2 * reduced[3]
+        y = np.empty((k.size, m), dtype=complex)
+        # in batches of DENSE_BATCH: the systems of a thousand candidates at m = 160 take 400 MB, whose
+        # page faults and memory traffic cost more than the solves (3x slower at m = 100-160)
+        for start in range(0, k.size, DENSE_BATCH):
+            kb = k[start:start + DENSE_BATCH]
+            system = a0[None] + kb[:, None, None] * reduced[1][None] + (kb * kb)[:, None, None] * reduced[2][None]
+            y[start:start + kb.size] = np.linalg.solve(system, np.broadcast_to(self._Vg[:m], (kb.size, m))[..., None])[..., 0]
+        return y
 
     def _explicit_residual(self, wavenumber: float, omega: float, y: np.ndarray) -> float:
         """``||A(k, w) V y - g|| / ||g||`` from the stored images ``B = A_j V`` (no sparse work)."""

@@ -191,18 +191,19 @@ def _interval_weights(a: np.ndarray, b: np.ndarray, d: np.ndarray, *,
             w_b = -np.cos(b * dd) / dd + dsin / (h * dd**2)
             w_a = np.cos(a * dd) / dd - dsin / (h * dd**2)
             function = np.sin
-    small = (h * dd) < 0.3
-    if np.any(small):
+    rows, columns = np.nonzero((h * dd) < 0.3)  # the Gauss-Legendre rule there only
+    if rows.size:
         nodes, gw = np.polynomial.legendre.leggauss(3)
-        wa_s = np.zeros_like(h * dd)
-        wb_s = np.zeros_like(h * dd)
+        hs, as_, ds = h[0, columns], a[0, columns], dd[rows, 0]
+        wa_s = np.zeros(rows.size)
+        wb_s = np.zeros(rows.size)
         for t, wt in zip(nodes, gw):
             lam = 0.5 * (t + 1)
-            c = 0.5 * h * wt * function((a + lam * h) * dd)
+            c = 0.5 * hs * wt * function((as_ + lam * hs) * ds)
             wa_s = wa_s + c * (1 - lam)
             wb_s = wb_s + c * lam
-        w_a = np.where(small, wa_s, w_a)
-        w_b = np.where(small, wb_s, w_b)
+        w_a[rows, columns] = wa_s
+        w_b[rows, columns] = wb_s
     return w_a, w_b
 
 
