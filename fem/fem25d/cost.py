@@ -16,16 +16,19 @@ thread):
   and a Dask worker's own share (a full Turin sweep's workers peaked at 0.69-0.77 GB with a
   largest band of 25,327 unknowns; the estimate gives 0.69 GB);
 * time per frequency: ``(n / REFERENCE_DOFS)^1.2`` times `SECONDS_PER_FREQUENCY` (the exponent
-  from the convergence study: 2.3 s at 13,713 unknowns, 55 s at 195,686); 1.6 s makes the full
-  Turin sweep 300 s on two workers, within the 249-351 s measured (docs/fem25d.md, load 4-7);
+  from the convergence study: 2.3 s at 13,713 unknowns, 55 s at 195,686). 0.96 s is the fit to the
+  full Turin sweep's band times on two Dask workers of the idle machine (386 s measured,
+  389 s estimated; 1.6 s before the workers' allocator fix, `coupling.distributed.local_cluster`,
+  which halved them). A band's set-up is not modelled apart, so the cheap low bands come out
+  2-3x low and the top bands up to 1.27x high;
 * receivers far from the load need more factorisations per frequency (the reduced basis follows
   their phase, `docs/fem25d.md` "Cost with surface receivers"): the time is multiplied by
   ``1 + FAR_FIELD_FACTOR * r / lambda_S``, ``r`` the largest in-section distance from the load to a
   receiver and ``lambda_S`` the slowest soil's S wavelength at the band's upper frequency.
-  `FAR_FIELD_FACTOR` = 0.045 reproduces the Turin surface sweep's two top bands (1869 s and
-  1619 s for 30 frequencies at 136,744 and 112,310 unknowns, receivers 26.2 m from the load,
-  ``r / lambda_S`` = 39 and 35; the full-space formula gave 2.5x and 2.7x less); for the invert
-  sensor of the full space (0.6 m away) the factor is 1.01.
+  `FAR_FIELD_FACTOR` = 0.035 makes the Turin surface sweep's band times add up to the 4,070 s
+  measured (`sites/turin.toml`, receivers 26.2 m from the load, ``r / lambda_S`` up to 41; the
+  two top bands 960 s and 804 s at 136,744 and 112,310 unknowns, estimated 1.27x and 1.12x of
+  that); for the invert sensor of the full space (0.6 m away) the factor is 1.02.
 
 These are estimates for planning and refusing, not promises: the shared machine's load moves
 the times by a factor of two.
@@ -46,9 +49,9 @@ KAPPA = 0.39
 BASE_BYTES = 0.3e9
 BYTES_PER_DOF = 15e3
 REFERENCE_DOFS = 13_713
-SECONDS_PER_FREQUENCY = 1.6
+SECONDS_PER_FREQUENCY = 0.96
 TIME_EXPONENT = 1.2
-FAR_FIELD_FACTOR = 0.045
+FAR_FIELD_FACTOR = 0.035
 #: Grid points per side of the integration of the triangle density.
 _GRID = 100
 
