@@ -345,18 +345,25 @@ def _check_reduced_basis_against_direct():
     solver.release()
 
 
+def _swept_basis():
+    """The small section's operators, solver and a reduced basis swept once at 30 Hz (tolerance
+    1e-5), with ``omega`` and the soil's S wavenumber ``k_s`` there."""
+    operators, _ = _small_operators()
+    omega = 2 * math.pi * 30.0
+    solver = make_solver(operators.pattern, "auto")
+    basis = ReducedBasis(operators, solver)
+    k_s = omega / 400.0
+    basis.sweep(np.linspace(0.0, 3 * k_s, 200), omega, tolerance=1e-5)
+    return operators, solver, basis, omega, k_s
+
+
 def test_reduced_pencil_evaluation_matches_batched_solves():
     """Thousands of candidates go through the eigen-decomposition of the reduced quadratic pencil;
     it must give the reduced solutions of the batched dense solves, at every candidate."""
     from fem._threads import limited_threads
 
     with limited_threads(1):
-        operators, _ = _small_operators()
-        omega = 2 * math.pi * 30.0
-        solver = make_solver(operators.pattern, "auto")
-        basis = ReducedBasis(operators, solver)
-        k_s = omega / 400.0
-        basis.sweep(np.linspace(0.0, 3 * k_s, 200), omega, tolerance=1e-5)
+        operators, solver, basis, omega, k_s = _swept_basis()
         k = np.linspace(0.0, 3 * k_s, 3 * PENCIL_MIN_CANDIDATES + 1)  # through the pencil
         y = basis._reduced_solutions(k, omega)
         m = basis.size
@@ -387,12 +394,7 @@ def test_reduced_pencil_is_kept_for_its_basis_and_frequency_only():
         return ReducedBasis._dense_solutions(basis, k, omega)
 
     with limited_threads(1):
-        operators, _ = _small_operators()
-        omega = 2 * math.pi * 30.0
-        solver = make_solver(operators.pattern, "auto")
-        basis = ReducedBasis(operators, solver)
-        k_s = omega / 400.0
-        basis.sweep(np.linspace(0.0, 3 * k_s, 200), omega, tolerance=1e-5)
+        _, solver, basis, omega, k_s = _swept_basis()
         made = []
         decompose = basis._pencil_decomposition
         basis._pencil_decomposition = lambda w: made.append(w) or decompose(w)
