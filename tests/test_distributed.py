@@ -463,8 +463,9 @@ def test_local_workers_keep_glibc_dynamic_mmap_threshold(client):
     for environment in environments.values():
         assert "MALLOC_TRIM_THRESHOLD_" not in environment
         assert environment.get("OMP_NUM_THREADS") == "1"  # the rest of Dask's worker environment stays
-    # glibc's own heap faults the array's pages in once; mapped afresh each time they are faulted
-    # in 40 times (measured here: 907 faults, and 20,800 with Dask's MALLOC_TRIM_THRESHOLD_)
+    # from glibc's heap the array's pages are faulted in once; mapped afresh, they are faulted in
+    # on every one of the 40 allocations (measured here: 907 faults, and 20,800 with Dask's
+    # MALLOC_TRIM_THRESHOLD_)
     pages = 16 * 2**20 // 4096
     for faults in client.run(_page_faults_of_repeated_allocations).values():
         assert faults < 2 * pages, (faults, pages)

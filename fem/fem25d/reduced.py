@@ -85,13 +85,14 @@ class ReducedBasis:
         self._receivers = np.zeros((operators.receivers.shape[0], max_size), dtype=complex)
         self.size = 0
         self.n_solves = 0
-        self._version = 0  # counts changes of the basis: a cached decomposition is valid for one
+        self._version = 0  # counts changes of the basis (additions, restarts): a cached decomposition is valid for one
         self._pencil = None  # (omega, version, eigenvalues, X_1 diag(c)) or (omega, version, None)
         self._dense_state = None  # (omega, version) of the last call solved densely
 
     def _reset(self) -> None:
         logger.info("reduced basis full (%d vectors): restarting", self.size)
         self.size = 0
+        self._version += 1
 
     def _add(self, wavenumber: float, omega: float) -> bool:
         """Full solve at ``(k, w)``; its solution joins the basis. False if it adds nothing."""
@@ -208,7 +209,8 @@ class ReducedBasis:
         for start in range(0, k.size, DENSE_BATCH):
             kb = k[start:start + DENSE_BATCH]
             system = a0[None] + kb[:, None, None] * reduced[1][None] + (kb * kb)[:, None, None] * reduced[2][None]
-            y[start:start + kb.size] = np.linalg.solve(system, np.broadcast_to(self._Vg[:m], (kb.size, m))[..., None])[..., 0]
+            rhs = np.broadcast_to(self._Vg[:m], (kb.size, m))[..., None]
+            y[start:start + kb.size] = np.linalg.solve(system, rhs)[..., 0]
         return y
 
     def _explicit_residual(self, wavenumber: float, omega: float, y: np.ndarray) -> float:
