@@ -91,7 +91,10 @@ def test_sweep_on_dask_equals_the_serial_sweep(client, soil, tmp_path, spec):
 def test_the_base_soil_travels_once_per_worker(client, soil, tmp_path, monkeypatch):
     """Scattered with broadcast: one copy on each worker, whatever the number of values."""
     # Keep the scattered futures alive: once run_sweep drops its own, the scheduler releases the
-    # replicas asynchronously, and counting them afterwards would race with that release.
+    # replicas asynchronously, and counting them afterwards would race with that release. The
+    # scheduler's active memory manager (its ReduceReplicas policy, on by default) also drops,
+    # every 2 s, each replica that no waiting task needs: once the sweep is done that is all copies
+    # but one, so it is paused until they are counted (a CI run counted one copy of two).
     scattered = []
     scatter = client.scatter
 
@@ -102,10 +105,14 @@ def test_the_base_soil_travels_once_per_worker(client, soil, tmp_path, monkeypat
 
     monkeypatch.setattr(client, "scatter", recording_scatter)
     study = sweep.parse_sweep("roughness.sncf_a=1e-6,2e-6,3e-6,4e-6", SITE)
-    sweep.run_sweep(SITE, study, soil, tmp_path, duration_s=4.0, progress=False, figures=False,
-                    client=client)
-    assert len(scattered) == 1, scattered  # once for the whole study, not once per value
-    holders = client.who_has(scattered)
+    client.amm.stop()
+    try:
+        sweep.run_sweep(SITE, study, soil, tmp_path, duration_s=4.0, progress=False, figures=False,
+                        client=client)
+        assert len(scattered) == 1, scattered  # once for the whole study, not once per value
+        holders = client.who_has(scattered)
+    finally:
+        client.amm.start()
     soil_keys = [k for k in holders if "SoilFRF" in str(k)]
     assert soil_keys, holders
     assert all(len(holders[k]) == len(client.scheduler_info()["workers"]) for k in soil_keys)
