@@ -48,7 +48,7 @@ def check_choice(name: str, value, choices: tuple[str, ...]) -> str:
     return value
 
 
-#: Most PML checks per band of the 2.5D model (each divides the PML's element size by 1.5).
+#: Most PML refinements per band of the 2.5D model (each divides the PML's element size by 1.5).
 PML_MAX_REFINEMENTS_LIMIT = 6
 
 

@@ -62,8 +62,8 @@ class FemSettings:
         preconditioned by it converges within this many iterations (0: factor at every frequency).
     pml_max_refinements : int, default: 0
         ``fem2.5d`` only: how many times a band's PML may be refined by the PML check (its
-        highest frequency solved again with the PML's elements 1.5x smaller, the finer mesh kept
-        where the FRFs move by more than 5 %; docs/fem25d.md). 0: no check. On for the full-space
+        highest frequency solved again with the PML's elements 1.5x larger, and where the
+        estimated error exceeds 5 %, 1.5x smaller; docs/fem25d.md). 0: no check. On for the full-space
         site, whose far field it fixes at 32 Hz; off by default because with surface receivers
         it mistakes the soil's mesh error next to the PML for the PML's.
     """

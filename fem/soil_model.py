@@ -41,6 +41,9 @@ logger = logging.getLogger(__name__)
 MODELS = ("fem3d", "fem2.5d")
 #: Version of the 2.5D request; bump it when a change of `fem.fem25d` changes its results.
 MODEL_VERSION_25D = "fem2.5d-2"
+#: Version of the 2.5D PML check (`fem.fem25d.frf._checked_band_section`), part of the request of a
+#: site that turns the check on; bump it when the check's decisions change.
+PML_CHECK_VERSION = "richardson-2"
 
 
 def soil_model(site: dict) -> str:
@@ -65,6 +68,8 @@ def _request_key_25d(site: dict, fem: FemSettings) -> str:
     if not settings["pml_max_refinements"]:  # the PML check off computes what the code before it did
         settings.pop("pml_max_refinements")
         settings.pop("pml_tolerance")
+    else:  # the check's own method, which changes only the datasets computed with it
+        settings["pml_check"] = PML_CHECK_VERSION
     content = {
         "version": MODEL_VERSION_25D,
         **{name: site.get(name, {}) for name in ("tunnel", "soil")},

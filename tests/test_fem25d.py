@@ -489,27 +489,65 @@ def test_driving_point_converges_with_the_footprint_mesh():
     assert errors[2] < 0.005
 
 
-def test_pml_error_ratio_is_relative_to_the_local_level_with_the_floor():
-    from fem.fem25d.frf import pml_error_ratio
+def test_pml_error_ratio_is_richardsons_estimate_relative_to_the_local_level_with_the_floor():
+    from fem.fem25d.frf import PML_CONVERGENCE_ORDER, PML_REFINEMENT_STEP, pml_error_ratio
 
     settings = Fem25dSettings(pml_tolerance=0.1, sampling=WavenumberSampling(transform_floor=1e-3))
-    fine = np.array([[1.0, 2.0], [1e-2, 1.0], [1e-6, 0.5]])  # (distances, outputs)
-    # 5 % at the driving point of output 0: half the tolerance
-    assert pml_error_ratio(fine * [[1.05, 1.0]], fine, settings) == pytest.approx(0.5)
-    # 5 % of a level 100 times below the driving point: judged at its own level
-    coarse = fine.copy()
-    coarse[1, 0] *= 1.05
-    assert pml_error_ratio(coarse, fine, settings) == pytest.approx(0.5)
+    # FRFs that converge at the assumed order: the finer mesh's own error (2 %) is what is read
+    exact = np.array([[1.0, 2.0], [1e-2, 1.0], [1e-6, 0.5]])  # (distances, outputs)
+    fine = exact * 1.02
+    coarse = exact * (1 + 0.02 * PML_REFINEMENT_STEP ** PML_CONVERGENCE_ORDER[settings.element_order])
+    assert pml_error_ratio(coarse, fine, settings) == pytest.approx(0.02 / 1.02 / 0.1)
+    # each point judged at its own level: 5 % at 1e-2 of the driving point counts as 5 % there
+    near, far = fine.copy(), fine.copy()
+    near[0, 0] *= 1.05
+    far[1, 0] *= 1.05
+    assert pml_error_ratio(far, fine, settings) == pytest.approx(pml_error_ratio(near, fine, settings))
     # below the floor (1e-3 of the output's largest modulus) the floor is the scale
-    coarse = fine.copy()
-    coarse[2, 0] += 1e-5
-    assert pml_error_ratio(coarse, fine, settings) == pytest.approx(1e-5 / 1e-3 / 0.1)
+    low, high = fine.copy(), fine.copy()
+    low[2, 0] += 1e-5  # 1e-5 / (1e-3 |fine[0, 0]|)
+    high[0, 0] += 1e-2  # the same relative to |fine[0, 0]|
+    assert pml_error_ratio(low, fine, settings) == pytest.approx(pml_error_ratio(high, fine, settings))
+    assert pml_error_ratio(fine, fine, settings) == 0
+    # the coarser mesh's own error, step^p times the finer's, judged at its own level
+    growth = PML_REFINEMENT_STEP ** PML_CONVERGENCE_ORDER[settings.element_order]
+    assert pml_error_ratio(coarse, fine, settings, of_coarse=True) == pytest.approx(
+        0.02 * growth / (1 + 0.02 * growth) / 0.1)
+
+
+@pytest.mark.parametrize("estimates, refinement", [
+    ([0.5], 1.0),  # the coarser pair passes the band's mesh: no finer mesh
+    ([2.0, 0.5], 1.0),  # the coarser pair fails it, the finer pair passes it: kept after all
+    ([2.0, 3.0, 0.9], 1.5),  # both fail it: the finer mesh, which passes
+    ([2.0, 3.0, 2.5, 3.0, 0.8], 2.25),  # twice
+])
+def test_pml_check_keeps_the_mesh_its_estimates_pass(monkeypatch, estimates, refinement):
+    """The decisions of the PML check, given its error estimates in the order it asks for them."""
+    from fem.fem25d import frf
+
+    asked = []
+
+    def scripted(coarse, fine, settings, *, of_coarse=False):
+        asked.append(of_coarse)
+        return estimates[len(asked) - 1]
+
+    monkeypatch.setattr(frf, "pml_error_ratio", scripted)
+    model = SectionModel.full_space(SOIL)
+    settings = Fem25dSettings(study_margin_m=1.0, pml_thickness_m=2.0, pml_elements=3, max_distance_m=4.0,
+                              distance_step_m=1.0, band_upper_edges_hz=(30.0,), pml_max_refinements=2)
+    pml = frf.band_pml(model, settings, frf.section_geometry(model, settings), 25.0)
+    section, top, check = frf._checked_band_section(model, settings, 30.0, pml, 30.0)
+    section.release()
+    assert len(asked) == len(estimates)  # no estimate more, none fewer
+    assert asked == [False] + [True, False] * ((len(estimates) - 1) // 2) + [True] * (len(estimates) % 2 == 0)
+    assert check["pml_refinement"] == refinement and check["pml_error_ratio"] == estimates[-1]
+    assert check["pml_check_solves"] > 0
 
 
 def test_pml_check_refines_where_the_pml_changes_the_frfs_and_only_there(caplog):
-    """The band's top frequency is solved again on a 1.5x finer PML; a band whose PML error is
-    below the tolerance keeps its mesh, one above it moves to the finer mesh (more unknowns), and
-    a check that cannot be met says so."""
+    """The band's top frequency is solved again on a 1.5x coarser PML; a band whose estimated PML
+    error is below the tolerance keeps its mesh, one above it moves to a finer mesh (more unknowns),
+    and a check that cannot be met says so."""
     from fem.fem25d.frf import _solve_band, element_size_function
 
     model = SectionModel.full_space(SOIL)
@@ -533,7 +571,11 @@ def test_pml_check_refines_where_the_pml_changes_the_frfs_and_only_there(caplog)
     assert refined[4]["pml_refinement"] == 1.5 and refined[4]["pml_error_ratio"] > 1
     assert refined[4]["n_dofs"] > loose[4]["n_dofs"]
     with pytest.raises(ValueError, match="pml_refinement"):
-        element_size_function(model, Fem25dSettings(**common), 30.0, pml_refinement=0.5)
+        element_size_function(model, Fem25dSettings(**common), 30.0, pml_refinement=0.0)
+    coarse, band = (element_size_function(model, Fem25dSettings(**common), 30.0, pml_refinement=r)
+                    for r in (1 / 1.5, 1.0))
+    assert coarse(2.0, 0.0) == pytest.approx(1.5 * band(2.0, 0.0))  # in the PML (x from 1 to 3 m)
+    assert coarse(0.2, 0.0) == band(0.2, 0.0)  # not in the soil more than one PML element from it
 
 
 def test_reflection_free_far_field_decay(stokes_case):

@@ -59,6 +59,14 @@ def test_request_key_follows_what_changes_the_result():
     checked["fem"]["pml_max_refinements"] = 2
     assert sm.request_key(checked) != unchecked
     assert sm.settings_25d(FemSettings.from_site(checked)).pml_max_refinements == 2
+    # a new method of the check changes the checked datasets' key only
+    before = sm.request_key(checked)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(sm, "PML_CHECK_VERSION", sm.PML_CHECK_VERSION + "-next")
+        assert sm.request_key(checked) != before
+        checked["fem"]["pml_max_refinements"] = 0
+        assert sm.request_key(checked) == unchecked
+        checked["fem"]["pml_max_refinements"] = 2
     checked3 = copy.deepcopy(checked)
     checked3["fem"]["model"] = "fem3d"  # a 2.5D key: the 3D FRFs do not depend on it
     unchecked3 = copy.deepcopy(checked3)

@@ -19,7 +19,8 @@ thread):
   from the convergence study: 2.3 s at 13,713 unknowns, 55 s at 195,686). 0.96 s is the fit to the
   full Turin sweep's band times on two Dask workers of the idle machine (386 s measured,
   389 s estimated; 1.6 s before the workers' allocator fix, `coupling.distributed.local_cluster`,
-  which halved them). A band's set-up is not modelled apart, so the cheap low bands come out
+  which halved them; 341 s measured with the cheaper PML check of later, against 369 s
+  estimated). A band's set-up is not modelled apart, so the cheap low bands come out
   2-3x low and the top bands up to 1.27x high;
 * receivers far from the load need more factorisations per frequency (the reduced basis follows
   their phase, `docs/fem25d.md` "Cost with surface receivers"): the time is multiplied by
@@ -106,7 +107,7 @@ def _duration(seconds: float) -> str:
 
 def band_dofs(model, settings, upper_hz: float, *, pml_refinement: float = 1.0) -> int:
     """Estimated unknowns of the band mesh sized for ``upper_hz`` (see the module docstring), with
-    its PML elements ``pml_refinement`` times smaller (the PML check's mesh)."""
+    its PML elements ``pml_refinement`` times smaller (below 1: larger, the PML check's mesh)."""
     from .frf import element_size_function, section_geometry
 
     geometry = section_geometry(model, settings)
@@ -142,9 +143,9 @@ def estimate_sweep(model, frequency_hz, settings, *, workers: int = 1) -> SweepC
 
         work, memory = seconds(dofs) * indices.size, BASE_BYTES + BYTES_PER_DOF * dofs
         if settings.pml_max_refinements:
-            # the PML check: the top frequency once more on a finer PML, both sections alive meanwhile
+            # the PML check: the top frequency once more on a coarser PML, both sections alive meanwhile
             # (a refinement it asks for, which depends on the result, is not foreseen)
-            check = band_dofs(model, settings, upper, pml_refinement=PML_REFINEMENT_STEP)
+            check = band_dofs(model, settings, upper, pml_refinement=1 / PML_REFINEMENT_STEP)
             work, memory = work + seconds(check), memory + BYTES_PER_DOF * check
         bands.append(BandCost(lower, upper, int(indices.size), dofs, memory, work))
     return SweepCost(tuple(bands), workers)

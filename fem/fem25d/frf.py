@@ -150,11 +150,11 @@ def element_size_function(model: SectionModel, settings: Fem25dSettings, frequen
     ``grading``, and
     ``pml_thickness_m / pml_elements`` in the PML, whose stretched field varies faster than
     the physical wavelength. In the PML (and one element before it) that size is divided by
-    ``pml_refinement``: the band's PML check (:func:`_solve_band`) compares a mesh with the
-    next finer PML.
+    ``pml_refinement``: the band's PML check (:func:`_checked_band_section`) compares the band's
+    mesh with one of larger PML elements (``pml_refinement < 1``) and refines it (``> 1``).
     """
-    if not (isinstance(pml_refinement, (int, float)) and math.isfinite(pml_refinement) and pml_refinement >= 1):
-        raise ValueError(f"pml_refinement must be a finite number >= 1 (division of the PML's element size), "
+    if not (isinstance(pml_refinement, (int, float)) and math.isfinite(pml_refinement) and pml_refinement > 0):
+        raise ValueError(f"pml_refinement must be a finite number > 0 (division of the PML's element size), "
                          f"got {pml_refinement!r}")
     order = settings.element_order
 
@@ -503,31 +503,54 @@ class _BandSection:
         self.solver.release()
 
 
-#: Each PML check divides the PML's element size by this.
+#: The PML check's comparison mesh has PML elements this many times larger than the band's; a
+#: refinement divides the band's PML elements by it.
 PML_REFINEMENT_STEP = 1.5
 
+#: Convergence order of the FRFs in the PML's element size that the check's Richardson estimate
+#: assumes, per element order: half an order below the nodal rate ``order + 1`` of Lagrange
+#: elements, so that the estimate errs high. Measured for P2 on Turin's 17-32 and 271-300 Hz bands
+#: (three meshes, PML elements 1.5x apart): 2.85 and 2.79 (docs/fem25d.md, "The PML check").
+PML_CONVERGENCE_ORDER = {1: 1.5, 2: 2.5}
 
-def pml_error_ratio(coarse: np.ndarray, fine: np.ndarray, settings: Fem25dSettings) -> float:
-    """The PML check's error over its tolerance: ``max |coarse - fine| / (pml_tolerance * max(|fine|,
-    transform_floor * max_d |fine|))`` over distances and outputs (columns), as the transform's own
-    control measures its error, so a far receiver is judged at its own level."""
-    level = np.abs(fine)
+
+def pml_error_ratio(coarse: np.ndarray, fine: np.ndarray, settings: Fem25dSettings, *,
+                    of_coarse: bool = False) -> float:
+    """The PML check's estimated error of ``fine`` (or of ``coarse``) over its tolerance.
+
+    ``coarse`` and ``fine`` are FRFs of meshes whose PML elements are :data:`PML_REFINEMENT_STEP`
+    times apart. Richardson's estimate of the error of the finer is ``|coarse - fine| / (step^p - 1)``,
+    of the coarser ``step^p`` times that, ``p`` from :data:`PML_CONVERGENCE_ORDER`. It is taken
+    relative to ``max(|u|, transform_floor * max_d |u|)`` of the estimated FRFs ``u``, over
+    distances and outputs (the columns), as the transform's own control measures its error, so a
+    far receiver is judged at its own level, and divided by ``pml_tolerance``."""
+    growth = PML_REFINEMENT_STEP ** PML_CONVERGENCE_ORDER[settings.element_order]
+    level = np.abs(coarse if of_coarse else fine)
     scale = np.maximum(level, settings.sampling.transform_floor * level.max(axis=0, keepdims=True))
-    return float(np.max(np.abs(coarse - fine) / np.where(scale > 0, scale, 1.0)) / settings.pml_tolerance)
+    error = np.abs(coarse - fine) / (growth - 1) * (growth if of_coarse else 1.0)
+    return float(np.max(error / np.where(scale > 0, scale, 1.0)) / settings.pml_tolerance)
 
 
 def _checked_band_section(model, settings, upper, pml, top_hz):
     """The band's section whose PML is resolved at the band's highest frequency ``top_hz``.
 
-    The PML's discretisation error is measured, not assumed: the top frequency is solved on the
-    band's mesh and again, at the same wavenumbers (so the sampling's error cancels), on a mesh
-    whose PML elements are :data:`PML_REFINEMENT_STEP` times smaller. If the FRFs differ by more
-    than ``pml_tolerance`` (relative, with the transform's floor) at any distance and output, the
-    finer mesh becomes the band's and is checked the same way: at most ``pml_max_refinements``
-    refinements, and the last mesh is always checked (a warning if it fails). Returns
-    ``(section, top, check)``: ``top`` the ``(k, transformed, report)`` of ``top_hz`` (``None``
-    without a check, ``pml_max_refinements = 0``), ``check`` a dict of the refinement and the last
-    error ratio; the unused sections are released.
+    The PML's discretisation error is measured, not assumed, from the top frequency solved on
+    meshes whose PML elements are :data:`PML_REFINEMENT_STEP` times apart, **at the same
+    wavenumbers** (so the sampling's error cancels), by Richardson's estimate
+    (:func:`pml_error_ratio`):
+
+    1. the band's mesh against one of larger PML elements (fewer unknowns): if the band's mesh
+       is within ``pml_tolerance`` at every distance and output, it is kept;
+    2. if not, a mesh of PML elements that many times smaller is solved. The coarser mesh of step
+       1 can lie outside the asymptotic range, where the estimate runs high, so the band's mesh is
+       judged again from this finer pair and kept if it passes. Otherwise the finer mesh becomes
+       the band's, judged by the same pair, and refined in turn if it fails: at most
+       ``pml_max_refinements`` refinements, with a warning if the last mesh fails.
+
+    Returns ``(section, top, check)``: ``top`` the ``(k, transformed, report)`` of ``top_hz``
+    (``None`` without a check, ``pml_max_refinements = 0``), ``check`` a dict of the refinement,
+    the kept mesh's estimated error ratio and the check's factorisations; the unused sections are
+    released.
     """
     current = _BandSection(model, settings, upper, pml)
     refinement, ratio, check_solves = 1.0, math.nan, 0
@@ -535,17 +558,28 @@ def _checked_band_section(model, settings, upper, pml, top_hz):
         return current, None, {"pml_refinement": refinement, "pml_error_ratio": ratio, "pml_check_solves": 0}
     try:
         top = current.transform(top_hz)
-        for refinements in range(settings.pml_max_refinements + 1 if settings.pml_max_refinements else 0):
+        coarser = _BandSection(model, settings, upper, pml, pml_refinement=1 / PML_REFINEMENT_STEP)
+        try:
+            ratio = pml_error_ratio(coarser.transform_at(top[0], top_hz), top[1], settings)
+            check_solves += coarser.n_solves
+        finally:
+            coarser.release()
+        for _ in range(settings.pml_max_refinements):
+            if ratio <= 1:
+                break
             finer = _BandSection(model, settings, upper, pml, pml_refinement=refinement * PML_REFINEMENT_STEP)
             try:
-                ratio = pml_error_ratio(top[1], finer.transform_at(top[0], top_hz), settings)
-                keep = ratio > 1 and refinements < settings.pml_max_refinements  # the finer mesh becomes the band's
-                if keep:
+                values = finer.transform_at(top[0], top_hz)
+                kept = pml_error_ratio(top[1], values, settings, of_coarse=True)
+                if kept <= 1:  # the band's mesh passes after all
+                    ratio = kept
+                else:
+                    ratio = pml_error_ratio(top[1], values, settings)
                     top = finer.transform(top_hz)
             except BaseException:
                 finer.release()
                 raise
-            if not keep:
+            if kept <= 1:
                 check_solves += finer.n_solves
                 finer.release()
                 break

@@ -58,9 +58,10 @@ class Fem25dSettings:
         where the PML check asks).
     pml_tolerance : float, default: 0.05
         The PML check: each band's highest frequency is solved again, at the same wavenumbers, on
-        a mesh whose PML elements are 1.5 times smaller; where the FRFs differ by more than this
-        (relative to the level at each distance, with the sampling's ``transform_floor``), the
-        finer mesh becomes the band's and is checked in turn (:func:`fem.fem25d.frf._checked_band_section`).
+        a mesh whose PML elements are 1.5 times larger, and the band's error estimated from the
+        difference (Richardson); where it exceeds this (relative to the level at each distance,
+        with the sampling's ``transform_floor``), a mesh with 1.5 times smaller PML elements
+        decides, and becomes the band's if it must (:func:`fem.fem25d.frf._checked_band_section`).
     pml_max_refinements : int, default: 0
         Refinements of a band's PML at most (the last mesh is checked too, with a warning if it
         fails); 0: no check, the mesh of ``pml_elements``. Off by default: on the surface site the
