@@ -22,6 +22,8 @@ Modes (each prints its figures and writes a CSV into ``--out``):
 ``--turin`` / ``--soft``
     The Turin default with the surface line out to 50 m (and, with ``--soft``, its top layer at
     Vs 150 m/s), 1-300 Hz: wall time and peak memory (of this process and of the Dask workers).
+    With ``--frequencies`` only those (a sample, e.g. ``299,300``: the top band's size and memory
+    within minutes), its time beside `fem.fem25d.cost`'s estimate, which scales the whole sweep's.
 ``--pencil``
     The reduced model's evaluation through the eigen-decomposition of its quadratic pencil
     against batched dense solves, in one run on the same frequencies (``--frequencies``, default
@@ -42,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import logging
 import math
 import resource
@@ -195,31 +198,50 @@ def _turin(soft: bool, x_to_m: float = 50.0) -> dict:
     return site
 
 
-def cost(soft: bool, out: Path, workers: int) -> dict:
-    """Time and memory of the Turin default with surface receivers to 50 m, 1-300 Hz."""
+def cost(soft: bool, out: Path, workers: int, frequencies=None) -> dict:
+    """Time and memory of the Turin default with surface receivers to 50 m, 1-300 Hz, or at the
+    given ``frequencies`` only (a sample: its time beside the estimate of the sample and of the
+    whole sweep, `fem.fem25d.cost`, which scales the whole sweep's estimate)."""
     from coupling.distributed import dask_client
     from fem.fem25d import compute_soil_frf
+    from fem.fem25d.cost import estimate_sweep
     from fem.settings import FemSettings
     from fem.soil_model import settings_25d
 
     site = _turin(soft)
     fem = FemSettings.from_site(site)
     settings = settings_25d(fem)
+    full = fem.frequencies_hz()
+    chosen = full if frequencies is None else np.asarray(frequencies, dtype=float)
     label = "Turin, surface to 50 m" + (", top layer Vs 150 m/s" if soft else "")
+    model = SectionModel.from_site(site)
+    estimate = estimate_sweep(model, chosen, settings, workers=workers)
+    print(f"\n{label}, {chosen.size} frequencies: {estimate.summary()}", flush=True)
     start = time.perf_counter()
     with dask_client(None, workers=workers) as client:
-        frf = compute_soil_frf(site, fem.frequencies_hz(), settings=settings, client=client, progress=False)
+        frf = compute_soil_frf(site, chosen, settings=settings, client=client, progress=False)
         worker_peak = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
     wall = time.perf_counter() - start
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     peak = max(worker_peak.values()) / 2**20
     total = sum(worker_peak.values()) / 2**20 + own
-    print(f"\n{label}: {frf.frequency_hz.size} frequencies, {len(frf.receiver_names)} receivers, "
-          f"wall {wall / 60:.1f} min, peak memory {peak:.2f} GiB per worker, {total:.2f} GiB in all "
-          f"(goal: 15 min, 12 GiB); {frf.attrs['mesh']}")
+    timings = json.loads(frf.attrs["timings"])
+    print(f"{label}: {frf.frequency_hz.size} frequencies, {len(frf.receiver_names)} receivers, "
+          f"wall {wall / 60:.1f} min (estimated {estimate.seconds / 60:.1f}), peak memory {peak:.2f} GiB per "
+          f"worker, {total:.2f} GiB in all (goal for 1-300 Hz: 15 min, 12 GiB); {frf.attrs['mesh']}; "
+          f"factorisations {frf.attrs['factorisations']}; bands: "
+          + ", ".join(f"{name} {band['seconds']:.0f} s" for name, band in timings.items()))
+    result = {"wall_s": wall, "estimated_s": estimate.seconds, "peak_gib": peak, "total_gib": total}
+    if chosen.size < full.size:
+        whole = estimate_sweep(model, full, settings, workers=workers)
+        result["projected_full_s"] = whole.seconds * wall / estimate.seconds
+        print(f"the whole sweep 1-300 Hz: estimated {whole.seconds / 60:.0f} min, {whole.peak_bytes / 1e9:.1f} GB "
+              f"per worker; scaled by this sample's measured / estimated time ({wall / estimate.seconds:.2f}): "
+              f"about {result['projected_full_s'] / 60:.0f} min (a sample of a band's first frequencies runs "
+              f"high: they need the most factorisations)")
     out.mkdir(parents=True, exist_ok=True)
     frf.to_netcdf(out / ("turin_soft.nc" if soft else "turin_50m.nc"), single_precision=True)
-    return {"wall_s": wall, "peak_gib": peak, "total_gib": total}
+    return result
 
 
 def pencil(frequencies) -> None:
@@ -312,10 +334,11 @@ def main(argv=None) -> int:
                  args.out, frequencies)
     if args.limits:
         limits(args.out)
+    sample = None if args.frequencies is None else frequencies
     if args.turin:
-        cost(False, args.out, args.workers)
+        cost(False, args.out, args.workers, sample)
     if args.soft:
-        cost(True, args.out, args.workers)
+        cost(True, args.out, args.workers, sample)
     if args.pencil:
         pencil(frequencies if args.frequencies is not None else (100.0, 101.0, 102.0))
     if args.basis_sizes:
