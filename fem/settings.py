@@ -66,6 +66,10 @@ class FemSettings:
         estimated error exceeds 5 %, 1.5x smaller; docs/fem25d.md). 0: no check. On for the full-space
         site, whose far field it fixes at 32 Hz; off by default because with surface receivers
         it mistakes the soil's mesh error next to the PML for the PML's.
+    section_element_order : int, default: 2
+        ``fem2.5d`` only: the Lagrange order of the cross-section's triangles (1, 2 or 3). With
+        surface receivers 3 is the more accurate per unknown: 1.3 % against the default's 12 % at
+        150 Hz for 1.5x the unknowns (docs/fem25d.md, "Higher-order elements").
     """
 
     model: str = "fem3d"
@@ -84,6 +88,7 @@ class FemSettings:
     reduced_tolerance: float = 1e-6
     reuse_iterations: int = 30
     pml_max_refinements: int = 0
+    section_element_order: int = 2
 
     def __post_init__(self):
         check_choice("fem.model", self.model, ("fem3d", "fem2.5d"))
@@ -100,6 +105,10 @@ class FemSettings:
                 or self.reuse_iterations < 0:
             raise ValueError(f"fem.reuse_iterations must be an integer >= 0, got {self.reuse_iterations!r}")
         check_pml_max_refinements("fem.pml_max_refinements", self.pml_max_refinements)
+        order = self.section_element_order
+        if isinstance(order, bool) or not isinstance(order, int) or order not in (1, 2, 3):
+            raise ValueError(f"fem.section_element_order must be 1, 2 or 3 (the 2.5D section's Lagrange order), "
+                             f"got {self.section_element_order!r}")
         if f_max < f_min:
             raise ValueError(f"fem.frequency_max_hz = {f_max} Hz must be >= fem.frequency_min_hz = {f_min} Hz")
         bands = tuple(check_positive(f"fem.bands_hz[{i}]", b, unit="Hz") for i, b in enumerate(self.bands_hz))

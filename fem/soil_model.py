@@ -58,7 +58,7 @@ def settings_25d(fem: FemSettings):
     # One worker process per core, at most two: the bands are independent (measured identical
     # to the serial run, docs/fem25d.md).
     return Fem25dSettings(distance_step_m=fem.distance_step_m, pml_max_refinements=fem.pml_max_refinements,
-                          workers=max(1, min(2, os.cpu_count() or 1)))
+                          element_order=fem.section_element_order, workers=max(1, min(2, os.cpu_count() or 1)))
 
 
 def _request_key_25d(site: dict, fem: FemSettings) -> str:

@@ -578,6 +578,30 @@ def test_pml_check_refines_where_the_pml_changes_the_frfs_and_only_there(caplog)
     assert coarse(0.2, 0.0) == band(0.2, 0.0)  # not in the soil more than one PML element from it
 
 
+def test_p3_triangles_meet_stokes_closer_than_p2():
+    """P3 on the same node spacing: the receivers 2 and 5 m off the load line and the driving point
+    against the closed form at 125 Hz (measured: P2 1.5 / 2.7 % and 0.94 %, P3 0.14 / 0.18 % and
+    0.28 %, for 2.1x the unknowns)."""
+    from coupling.greens import stokes_soil_frf
+
+    receivers = (Receiver("side2", 2.0, 0.0), Receiver("side5", 5.0, 0.0))
+    model = SectionModel.full_space(SOIL, receivers=receivers)
+    errors = {}
+    for order in (2, 3):
+        settings = Fem25dSettings(element_order=order, study_margin_m=6.5, distance_step_m=1.0, max_distance_m=10.0,
+                                  band_upper_edges_hz=(126.0,))
+        result = compute_section_frf(model, [125.0], settings=settings, progress=False)
+        exact = stokes_soil_frf([125.0], result.distance_m, shear_wave_speed_m_s=400.0, poisson_ratio=0.3,
+                                density_kg_m3=2000.0, loss_factor=0.04, footprint_length_m=0.2,
+                                footprint_width_m=0.3, receivers={r.name: (r.x_m, r.y_m) for r in receivers},
+                                progress=False)
+        errors[order] = (_relative(result.receiver_m_per_n, exact.receiver_m_per_n).max(axis=-1)[0],
+                         _relative(result.invert_m_per_n, exact.invert_m_per_n)[0, 0])
+    (p2_receivers, p2_driving), (p3_receivers, p3_driving) = errors[2], errors[3]
+    assert p3_receivers.max() < 0.005 and p3_driving < 0.005
+    assert np.all(p3_receivers < p2_receivers / 5) and p3_driving < p2_driving / 2
+
+
 def test_reflection_free_far_field_decay(stokes_case):
     """Far along the axis the receptance decays as the damped S wave does; a reflecting boundary
     would add a standing component and break the monotone decay of |H|."""
@@ -648,7 +672,7 @@ def test_turin_soil_frf_dataset():
 
 
 @pytest.mark.parametrize("kwargs, error, message", [
-    (dict(element_order=3), ValueError, "element_order"),
+    (dict(element_order=4), ValueError, "element_order"),
     (dict(nodes_per_wavelength=0), ValueError, "nodes_per_wavelength"),
     (dict(pml_elements=2.5), TypeError, "pml_elements"),
     (dict(band_upper_edges_hz=(60.0, 30.0)), ValueError, "band_upper_edges_hz"),

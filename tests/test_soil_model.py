@@ -72,6 +72,17 @@ def test_request_key_follows_what_changes_the_result():
     unchecked3 = copy.deepcopy(checked3)
     del unchecked3["fem"]["pml_max_refinements"]
     assert sm.request_key(checked3) == sm.request_key(unchecked3)
+    # the section's element order is part of the key; the default 2 keeps it as it was
+    ordered = copy.deepcopy(site)
+    ordered["fem"]["section_element_order"] = 2
+    assert sm.request_key(ordered) == key
+    ordered["fem"]["section_element_order"] = 3
+    assert sm.request_key(ordered) != key
+    assert sm.settings_25d(FemSettings.from_site(ordered)).element_order == 3
+    for bad in (0, 4, 2.0, True):
+        ordered["fem"]["section_element_order"] = bad
+        with pytest.raises(ValueError, match=r"fem.section_element_order must be 1, 2 or 3"):
+            FemSettings.from_site(ordered)
     for bad in (-1, 7, 1.5, True):
         checked["fem"]["pml_max_refinements"] = bad
         with pytest.raises(ValueError, match=r"fem.pml_max_refinements must be an integer in 0..6"):

@@ -53,6 +53,9 @@ REFERENCE_DOFS = 13_713
 SECONDS_PER_FREQUENCY = 0.96
 TIME_EXPONENT = 1.2
 FAR_FIELD_FACTOR = 0.035
+#: Nodes per triangle of a large mesh (vertices: half a node per triangle; each of the 1.5 edges
+#: per triangle adds order - 1 nodes; P3 also one inside each triangle).
+NODES_PER_TRIANGLE = {1: 0.5, 2: 2.0, 3: 4.5}
 #: Grid points per side of the integration of the triangle density.
 _GRID = 100
 
@@ -123,7 +126,7 @@ def band_dofs(model, settings, upper_hz: float, *, pml_refinement: float = 1.0) 
         for y in ys:
             if math.hypot(x, y) >= cavity:
                 triangles += dx * dy / (KAPPA * size(x, y) ** 2)
-    nodes = triangles * (2.0 if settings.element_order == 2 else 0.5)
+    nodes = triangles * NODES_PER_TRIANGLE[settings.element_order]
     return int(3 * nodes)
 
 

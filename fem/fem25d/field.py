@@ -27,7 +27,7 @@ import numpy as np
 
 from .frf import _materials, band_pml, element_size_function, section_geometry
 from .model import SectionModel
-from .operators import assemble_operators
+from .operators import assemble_operators, lagrange_element
 from .settings import Fem25dSettings
 from .solvers import make_solver
 from .wavenumbers import cosine_transform_weights, sinc, sine_transform_weights, wavenumber_grid
@@ -79,7 +79,7 @@ def section_field(model: SectionModel, frequencies_hz, distances_m, *,
     section = build_section(geometry, element_size_function(model, settings, upper))
     pml = band_pml(model, settings, geometry, lower)  # the sweep's own PML for this band
     operators = assemble_operators(section, materials, model, pml, order=settings.element_order)
-    element = skfem.ElementTriP2() if settings.element_order == 2 else skfem.ElementTriP1()
+    element = lagrange_element(settings.element_order)
     basis = skfem.Basis(section.skfem, element, intorder=2 * settings.element_order)
     n = basis.N
     vertices = basis.nodal_dofs[0]

@@ -511,7 +511,7 @@ PML_REFINEMENT_STEP = 1.5
 #: assumes, per element order: half an order below the nodal rate ``order + 1`` of Lagrange
 #: elements, so that the estimate errs high. Measured for P2 on Turin's 17-32 and 271-300 Hz bands
 #: (three meshes, PML elements 1.5x apart): 2.85 and 2.79 (docs/fem25d.md, "The PML check").
-PML_CONVERGENCE_ORDER = {1: 1.5, 2: 2.5}
+PML_CONVERGENCE_ORDER = {1: 1.5, 2: 2.5, 3: 3.5}
 
 
 def pml_error_ratio(coarse: np.ndarray, fine: np.ndarray, settings: Fem25dSettings, *,

@@ -46,7 +46,17 @@ import scipy.sparse as sp
 from .model import SectionModel
 from .pml import PerfectlyMatchedLayer
 
-__all__ = ["SectionOperators", "assemble_operators"]
+__all__ = ["SectionOperators", "assemble_operators", "lagrange_element", "LAGRANGE_ELEMENTS"]
+
+#: The scikit-fem Lagrange triangle of each displacement order.
+LAGRANGE_ELEMENTS = {1: "ElementTriP1", 2: "ElementTriP2", 3: "ElementTriP3"}
+
+
+def lagrange_element(order: int):
+    """The scikit-fem Lagrange triangle of ``order`` (1, 2 or 3)."""
+    import skfem
+
+    return getattr(skfem, LAGRANGE_ELEMENTS[order])()
 
 logger = logging.getLogger(__name__)
 
@@ -135,7 +145,7 @@ def assemble_operators(section_mesh, materials, model: SectionModel, pml: Perfec
         Footprint and receivers.
     pml : PerfectlyMatchedLayer
         The coordinate stretch of this band.
-    order : {1, 2}, default: 2
+    order : {1, 2, 3}, default: 2
         Lagrange order of the displacement.
 
     Returns
@@ -144,10 +154,10 @@ def assemble_operators(section_mesh, materials, model: SectionModel, pml: Perfec
     """
     import skfem
 
-    if order not in (1, 2):
-        raise ValueError(f"order must be 1 or 2, got {order!r}")
+    if order not in LAGRANGE_ELEMENTS:
+        raise ValueError(f"order must be 1, 2 or 3, got {order!r}")
     mesh = section_mesh.skfem
-    element = skfem.ElementTriP2() if order == 2 else skfem.ElementTriP1()
+    element = lagrange_element(order)
     basis = skfem.Basis(mesh, element, intorder=2 * order)
     forms = _ScalarForms(basis)
 

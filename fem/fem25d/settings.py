@@ -31,8 +31,8 @@ class Fem25dSettings:
 
     Parameters
     ----------
-    element_order : {1, 2}, default: 2
-        Lagrange order of the triangles.
+    element_order : {1, 2, 3}, default: 2
+        Lagrange order of the triangles (site key ``[fem] section_element_order``).
     nodes_per_wavelength : float, default: 8.0
         Node spacing ``<= lambda_S / nodes_per_wavelength`` at each band's upper frequency (the
         paper's ``d <= Vs / (8 f_max)`` read as a node spacing; a P2 element is twice as long).
@@ -124,8 +124,8 @@ class Fem25dSettings:
     distance_step_m: float = 0.25
 
     def __post_init__(self) -> None:
-        if self.element_order not in (1, 2) or isinstance(self.element_order, bool):
-            raise ValueError(f"element_order must be 1 or 2, got {self.element_order!r}")
+        if self.element_order not in (1, 2, 3) or isinstance(self.element_order, bool):
+            raise ValueError(f"element_order must be 1, 2 or 3, got {self.element_order!r}")
         _check("nodes_per_wavelength", self.nodes_per_wavelength, "(nodes per S wavelength)")
         _check("max_element_size_m", self.max_element_size_m, "m")
         _check("lining_elements", self.lining_elements, "(elements)", integer=True)
