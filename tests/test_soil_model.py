@@ -36,6 +36,17 @@ def test_model_choice_defaults_to_the_papers_3d_model():
         sm.soil_model(site)
 
 
+def _key_with(site, **fem):
+    """The request key of ``site`` with its ``[fem]`` keys set (``None``: removed)."""
+    changed = copy.deepcopy(site)
+    for name, value in fem.items():
+        if value is None:
+            changed["fem"].pop(name, None)
+        else:
+            changed["fem"][name] = value
+    return sm.request_key(changed)
+
+
 def test_request_key_follows_what_changes_the_result():
     site = _turin()
     key = sm.request_key(site)
@@ -51,11 +62,9 @@ def test_request_key_follows_what_changes_the_result():
     faster["roughness"]["sncf_a"] = 2e-6
     assert sm.request_key(faster) == key
     # The PML check, a site key of its own: off leaves the key as it was, on changes it.
+    unchecked = _key_with(site, pml_max_refinements=None)
+    assert _key_with(site, pml_max_refinements=0) == unchecked
     checked = copy.deepcopy(site)
-    checked["fem"].pop("pml_max_refinements", None)
-    unchecked = sm.request_key(checked)
-    checked["fem"]["pml_max_refinements"] = 0
-    assert sm.request_key(checked) == unchecked
     checked["fem"]["pml_max_refinements"] = 2
     assert sm.request_key(checked) != unchecked
     assert sm.settings_25d(FemSettings.from_site(checked)).pml_max_refinements == 2
@@ -73,11 +82,9 @@ def test_request_key_follows_what_changes_the_result():
     del unchecked3["fem"]["pml_max_refinements"]
     assert sm.request_key(checked3) == sm.request_key(unchecked3)
     # the section's element order is part of the key; the default 2 keeps it as it was
+    assert _key_with(site, section_element_order=2) == key and _key_with(site, section_element_order=3) != key
     ordered = copy.deepcopy(site)
-    ordered["fem"]["section_element_order"] = 2
-    assert sm.request_key(ordered) == key
     ordered["fem"]["section_element_order"] = 3
-    assert sm.request_key(ordered) != key
     assert sm.settings_25d(FemSettings.from_site(ordered)).element_order == 3
     for bad in (0, 4, 2.0, True):
         ordered["fem"]["section_element_order"] = bad
