@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from numbers import Real
 
-__all__ = ["check_choice", "check_positive", "check_range", "check_pml_max_refinements"]
+__all__ = ["check_choice", "check_positive", "check_range", "check_pml_max_refinements",
+           "check_section_element_order"]
 
 
 def check_range(name: str, value, *, low: float | None = None, high: float | None = None,
@@ -59,6 +60,19 @@ def check_pml_max_refinements(name: str, value) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= PML_MAX_REFINEMENTS_LIMIT:
         raise ValueError(f"{name} must be an integer in 0..{PML_MAX_REFINEMENTS_LIMIT} (PML checks per band of "
                          f"the 2.5D model; 0 disables the check), got {value!r}")
+    return value
+
+
+#: Lagrange orders of the 2.5D section's triangles (`fem.fem25d.operators.LAGRANGE_ELEMENTS`).
+SECTION_ELEMENT_ORDERS = (1, 2, 3)
+
+
+def check_section_element_order(name: str, value) -> int:
+    """Return ``value`` if it is one of :data:`SECTION_ELEMENT_ORDERS`, else raise ``ValueError``:
+    the 2.5D section's Lagrange order, read by `fem.settings.FemSettings` (site key) and
+    `fem.fem25d.Fem25dSettings`."""
+    if isinstance(value, bool) or not isinstance(value, int) or value not in SECTION_ELEMENT_ORDERS:
+        raise ValueError(f"{name} must be 1, 2 or 3 (the 2.5D section's Lagrange order), got {value!r}")
     return value
 
 

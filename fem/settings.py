@@ -20,7 +20,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ._validation import check_choice, check_pml_max_refinements, check_positive, check_range
+from ._validation import (check_choice, check_pml_max_refinements, check_positive, check_range,
+                          check_section_element_order)
 from .damping import DAMPING_KINDS, DampingModel
 from .fem3d.reduced import SWEEPS
 from .fem3d.solvers import SOLVERS
@@ -105,10 +106,7 @@ class FemSettings:
                 or self.reuse_iterations < 0:
             raise ValueError(f"fem.reuse_iterations must be an integer >= 0, got {self.reuse_iterations!r}")
         check_pml_max_refinements("fem.pml_max_refinements", self.pml_max_refinements)
-        order = self.section_element_order
-        if isinstance(order, bool) or not isinstance(order, int) or order not in (1, 2, 3):
-            raise ValueError(f"fem.section_element_order must be 1, 2 or 3 (the 2.5D section's Lagrange order), "
-                             f"got {self.section_element_order!r}")
+        check_section_element_order("fem.section_element_order", self.section_element_order)
         if f_max < f_min:
             raise ValueError(f"fem.frequency_max_hz = {f_max} Hz must be >= fem.frequency_min_hz = {f_min} Hz")
         bands = tuple(check_positive(f"fem.bands_hz[{i}]", b, unit="Hz") for i, b in enumerate(self.bands_hz))

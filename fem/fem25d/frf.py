@@ -571,15 +571,14 @@ def _checked_band_section(model, settings, upper, pml, top_hz):
             try:
                 values = finer.transform_at(top[0], top_hz)
                 kept = pml_error_ratio(top[1], values, settings, of_coarse=True)
-                if kept <= 1:  # the band's mesh passes after all
-                    ratio = kept
-                else:
+                if kept > 1:  # the finer mesh becomes the band's
                     ratio = pml_error_ratio(top[1], values, settings)
                     top = finer.transform(top_hz)
             except BaseException:
                 finer.release()
                 raise
-            if kept <= 1:
+            if kept <= 1:  # the band's mesh passes after all
+                ratio = kept
                 check_solves += finer.n_solves
                 finer.release()
                 break

@@ -48,7 +48,8 @@ from .pml import PerfectlyMatchedLayer
 
 __all__ = ["SectionOperators", "assemble_operators", "lagrange_element", "LAGRANGE_ELEMENTS"]
 
-#: The scikit-fem Lagrange triangle of each displacement order.
+#: The scikit-fem Lagrange triangle of each displacement order
+#: (`fem._validation.SECTION_ELEMENT_ORDERS`).
 LAGRANGE_ELEMENTS = {1: "ElementTriP1", 2: "ElementTriP2", 3: "ElementTriP3"}
 
 

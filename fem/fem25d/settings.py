@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import check_pml_max_refinements
+from .._validation import check_pml_max_refinements, check_section_element_order
 from .solvers import SOLVERS
 from .wavenumbers import WavenumberSampling
 
@@ -124,8 +124,7 @@ class Fem25dSettings:
     distance_step_m: float = 0.25
 
     def __post_init__(self) -> None:
-        if self.element_order not in (1, 2, 3) or isinstance(self.element_order, bool):
-            raise ValueError(f"element_order must be 1, 2 or 3, got {self.element_order!r}")
+        check_section_element_order("element_order", self.element_order)
         _check("nodes_per_wavelength", self.nodes_per_wavelength, "(nodes per S wavelength)")
         _check("max_element_size_m", self.max_element_size_m, "m")
         _check("lining_elements", self.lining_elements, "(elements)", integer=True)
